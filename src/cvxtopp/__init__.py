@@ -1,0 +1,41 @@
+"""cvxtopp: smooth time-optimal path parameterisation for robots, as convex programs in CVXPY + Clarabel.
+
+Data flows one way: Robot + JointPath → Problem (coefficients once) → formulation → Result
+→ [smoother → Result] → Trajectory → metrics → report.
+"""
+
+from __future__ import annotations
+
+import logging
+
+from .api import available_methods, solve
+from .errors import CvxtoppError, InfeasibleError, InvalidInputError, SolverError
+from .metrics import Metrics, evaluate
+from .path import JointPath
+from .problem import Problem
+from .result import Profile, Result, Timings
+from .robot import Robot
+from .trajectory import Trajectory
+
+__version__ = "0.1.0"
+
+logging.getLogger(__name__).addHandler(logging.NullHandler())
+
+__all__ = [
+    "CvxtoppError",
+    "InfeasibleError",
+    "InvalidInputError",
+    "JointPath",
+    "Metrics",
+    "Problem",
+    "Profile",
+    "Result",
+    "Robot",
+    "SolverError",
+    "Timings",
+    "Trajectory",
+    "__version__",
+    "available_methods",
+    "evaluate",
+    "solve",
+]

@@ -1,0 +1,272 @@
+"""Command line: ``cvxtopp solve`` and ``cvxtopp bench`` / ``cvxtopp report``.
+
+Exit codes: 0 success; 2 a :class:`~cvxtopp.errors.CvxtoppError` (one line on stderr, no traceback
+unless ``--debug``); 3 an inaccurate solver status without ``--accept-inaccurate``; 1 anything else (a bug,
+with its traceback).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+import traceback
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from .errors import CvxtoppError, InvalidInputError
+
+log = logging.getLogger(__name__)
+
+EXIT_OK, EXIT_BUG, EXIT_INPUT, EXIT_INACCURATE = 0, 1, 2, 3
+
+ROBOTS = ("two-link", "arm6", "urdf:PATH")
+PATHS = ("circle", "waypoints:CSV", "random:SEED")
+
+
+def parse_vector(field: str, text: str | None, n: int) -> np.ndarray | None:
+    """Parse a comma list of n numbers (or one number broadcast to n) for option ``field``."""
+    if text is None:
+        return None
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise InvalidInputError(field, text, "must be a number or a comma list of numbers") from None
+    if len(values) == 1:
+        values = values * n
+    if len(values) != n:
+        raise InvalidInputError(field, text, f"needs {n} values (one per joint), got {len(values)}")
+    return np.asarray(values)
+
+
+def build_robot(spec: str):  # noqa: ANN201 - returns Robot
+    """Robot from a ``--robot`` spec: ``two-link``, ``arm6`` or ``urdf:PATH``."""
+    from .robot import Robot
+
+    if spec == "two-link":
+        return Robot.two_link()
+    if spec == "arm6":
+        return Robot.arm6()
+    if spec.startswith("urdf:"):
+        return Robot.from_urdf(spec[5:])
+    raise InvalidInputError("robot", spec, f"unknown robot; valid: {', '.join(ROBOTS)}")
+
+
+def build_path(spec: str, robot):  # noqa: ANN001, ANN201
+    """JointPath from a ``--path`` spec: ``circle``, ``waypoints:CSV`` or ``random:SEED``."""
+    from .path import JointPath
+
+    if spec == "circle":
+        if robot.dof != 2:
+            raise InvalidInputError("path", spec, f"the circle is for the two-link robot, not {robot.dof} joints")
+        return JointPath.two_link_circle()
+    if spec.startswith("waypoints:"):
+        return JointPath.from_csv(spec[len("waypoints:") :], dof=robot.dof)
+    if spec.startswith("random:"):
+        try:
+            seed = int(spec[len("random:") :])
+        except ValueError:
+            raise InvalidInputError("path", spec, "random:SEED needs an integer seed") from None
+        return JointPath.random_waypoints(robot.dof, seed=seed)
+    raise InvalidInputError("path", spec, f"unknown path; valid: {', '.join(PATHS)}")
+
+
+def apply_limit_options(robot, args: argparse.Namespace):  # noqa: ANN001, ANN201
+    """Apply --torque-scale / --coulomb / --viscous / --vel-limit / --acc-limit to ``robot``."""
+    n = robot.dof
+    if not (np.isfinite(args.torque_scale) and args.torque_scale > 0):
+        raise InvalidInputError("--torque-scale", args.torque_scale, "must be finite and > 0")
+    changes: dict[str, object] = {}
+    if args.torque_scale != 1.0:
+        changes["torque_limits"] = np.stack(
+            [robot.torque_lower * args.torque_scale, robot.torque_upper * args.torque_scale], axis=1
+        )
+    for option, key in (("coulomb", "coulomb"), ("viscous", "viscous")):
+        value = parse_vector(f"--{option}", getattr(args, option), n)
+        if value is not None:
+            changes[key] = value
+    for option, key in (("vel_limit", "velocity_limits"), ("acc_limit", "acceleration_limits")):
+        value = parse_vector(f"--{option.replace('_', '-')}", getattr(args, option), n)
+        if value is not None:
+            changes[key] = value
+    return robot.with_limits(**changes) if changes else robot
+
+
+def _add_problem_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--robot", default="two-link", help="two-link | arm6 | urdf:PATH (default two-link)")
+    p.add_argument("--path", default="circle", help="circle | waypoints:CSV | random:SEED (default circle)")
+    p.add_argument("--grid", type=int, default=1000, help="number of uniform intervals N (default 1000)")
+    p.add_argument("--scheme", default="collocation", help="collocation | midpoint")
+    p.add_argument("--sd-start", type=float, default=0.0, help="ṡ at the start [path units/s]")
+    p.add_argument("--sd-end", type=float, default=0.0, help="ṡ at the end [path units/s]")
+    p.add_argument("--torque-scale", type=float, default=1.0, help="multiply the torque limits by F")
+    p.add_argument("--coulomb", help="Coulomb friction F1,F2,… [N·m] (or one value for all joints)")
+    p.add_argument("--viscous", help="viscous friction K1,K2,… [N·m·s/rad]")
+    p.add_argument("--vel-limit", help="joint velocity limits V1,V2,… [rad/s]")
+    p.add_argument("--acc-limit", help="joint acceleration limits A1,A2,… [rad/s²]")
+
+
+def make_parser() -> argparse.ArgumentParser:
+    """The argument parser (exposed for tests and docs)."""
+    parser = argparse.ArgumentParser(prog="cvxtopp", description="Smooth time-optimal path parameterisation.")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks for cvxtopp errors")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log progress to stderr")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    solve = sub.add_parser("solve", help="solve one problem and print the result")
+    _add_problem_options(solve)
+    solve.add_argument("--method", default="socp", help="socp | toppra-lp | … (see cvxtopp methods)")
+    solve.add_argument("--solver", default=None, help="CVXPY solver name (default CLARABEL)")
+    solve.add_argument("--smooth", default="none", help="none | bezier | improved-bezier")
+    solve.add_argument("--max-jump", type=float, default=None, help="δ for --method smooth-socp")
+    solve.add_argument("--json", action="store_true", help="print one JSON object")
+    solve.add_argument("--trajectory-csv", default=None, help="write the time samples to FILE")
+    solve.add_argument("--dt", type=float, default=1e-3, help="trajectory sampling period [s]")
+    solve.add_argument("--accept-inaccurate", action="store_true", help="exit 0 on an inaccurate solver status")
+
+    sub.add_parser("methods", help="list the formulations")
+
+    bench = sub.add_parser("bench", help="run a benchmark suite and write the report")
+    bench.add_argument("--suite", default="default", help="default | quick | FILE")
+    bench.add_argument("--out", default="reports", help="report folder (default reports/)")
+    bench.add_argument("--quick", action="store_true", help="the quick suite (a smoke test, < 2 min)")
+    bench.add_argument("--peers", dest="peers", action="store_true", default=True, help="run peers if installed")
+    bench.add_argument("--no-peers", dest="peers", action="store_false", help="skip peer tools")
+    bench.add_argument("--jobs", type=int, default=1, help="parallel processes")
+
+    report = sub.add_parser("report", help="rebuild the report from saved results")
+    report.add_argument("--from", dest="source", required=True, help="results CSV written by cvxtopp bench")
+    report.add_argument("--out", default=None, help="report folder (default: the CSV's folder)")
+    return parser
+
+
+def _solve_command(args: argparse.Namespace) -> int:
+    from . import metrics
+    from .api import solve
+    from .problem import Problem
+
+    robot = apply_limit_options(build_robot(args.robot), args)
+    path = build_path(args.path, robot)
+    problem = Problem(robot, path, args.grid, scheme=args.scheme, sd_start=args.sd_start, sd_end=args.sd_end)
+    options: dict[str, object] = {}
+    if args.max_jump is not None:
+        options["max_jump"] = args.max_jump
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = solve(problem, method=args.method, solver=args.solver, **options)
+        if args.smooth != "none":
+            from .smoothing import smooth
+
+            result = smooth(result, method=args.smooth)
+    traj = result.trajectory(dt=args.dt)
+    values = {
+        "torque_jump": metrics.torque_jump(problem, result.profile),
+        "torque_rate": metrics.torque_rate(problem, traj),
+        "grid_violation": metrics.grid_violation(problem, result.profile),
+        "continuous_violation": metrics.continuous_violation(problem, traj),
+    }
+    if args.trajectory_csv:
+        traj.to_csv(args.trajectory_csv)
+    if args.json:
+        payload = {
+            "method": result.method,
+            "smoother": result.smoother,
+            "robot": robot.name,
+            "path": path.name,
+            "scheme": problem.scheme,
+            "grid": problem.N,
+            "solver": result.solver,
+            "status": result.status,
+            "solver_status": result.solver_status,
+            "duration": result.duration,
+            **values,
+            "build_time_s": result.timings.build_s,
+            "solve_time_s": result.timings.solve_s,
+            "total_time_s": result.timings.total_s,
+            "iterations": result.iterations,
+            "friction_iterations": result.friction_iterations,
+            "notes": list(result.notes),
+            "s": result.s.tolist(),
+            "sd": result.sd.tolist(),
+        }
+        print(json.dumps(payload))
+    else:
+        print(
+            f"{result.method}{'' if result.smoother == 'none' else ' + ' + result.smoother} on {robot.name}/"
+            f"{path.name}, N={problem.N} ({problem.scheme}), solver {result.solver}: {result.status}"
+        )
+        print(f"  duration            {result.duration:.6f} s")
+        print(f"  torque_jump         {values['torque_jump']:.4g}")
+        print(f"  torque_rate         {values['torque_rate']:.4g} 1/s")
+        print(f"  grid_violation      {values['grid_violation']:.3g}")
+        print(f"  continuous_violation {values['continuous_violation']:.3g} (RNEA, dt={args.dt:g} s)")
+        print(
+            f"  time                {result.timings.total_s * 1e3:.1f} ms (build {result.timings.build_s * 1e3:.1f},"
+            f" solve {result.timings.solve_s * 1e3:.1f})"
+        )
+        for note in result.notes:
+            print(f"  note: {note}")
+    if result.status == "inaccurate" and not args.accept_inaccurate:
+        print(
+            f"cvxtopp: inaccurate solver status {result.solver_status!r}; pass --accept-inaccurate to accept it",
+            file=sys.stderr,
+        )
+        return EXIT_INACCURATE
+    return EXIT_OK
+
+
+def _methods_command(_: argparse.Namespace) -> int:
+    from .api import available_methods
+
+    for name, description in available_methods().items():
+        print(f"{name:16s} {description}")
+    return EXIT_OK
+
+
+def _bench_command(args: argparse.Namespace) -> int:
+    from .bench.runner import run_bench
+
+    return run_bench(args)
+
+
+def _report_command(args: argparse.Namespace) -> int:
+    from .bench.report import rebuild_report
+
+    out = rebuild_report(Path(args.source), Path(args.out) if args.out else None)
+    print(f"report written to {out}")
+    return EXIT_OK
+
+
+COMMANDS = {
+    "solve": _solve_command,
+    "methods": _methods_command,
+    "bench": _bench_command,
+    "report": _report_command,
+}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``cvxtopp`` console script; returns the exit code."""
+    parser = make_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(
+        level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s"
+    )
+    try:
+        return COMMANDS[args.command](args)
+    except CvxtoppError as exc:
+        if args.debug:
+            traceback.print_exc()
+        print(f"cvxtopp: error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    except Exception:  # a bug: say so loudly
+        traceback.print_exc()
+        return EXIT_BUG
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

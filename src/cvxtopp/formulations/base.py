@@ -1,0 +1,176 @@
+"""What every formulation shares: the registry, the CVXPY solve path and the status map.
+
+Statuses (cvxpy's conventions, Clarabel's own status kept verbatim):
+
+* ``optimal``                 → Result.status ``"optimal"``
+* ``optimal_inaccurate``      → Result.status ``"inaccurate"`` (Clarabel ``AlmostSolved``), with a warning
+* ``infeasible``              → :class:`~cvxtopp.errors.InfeasibleError`
+* anything else               → :class:`~cvxtopp.errors.SolverError` carrying the solver's own status
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import cvxpy as cp
+
+from ..errors import InvalidInputError, SolverError
+
+log = logging.getLogger(__name__)
+
+__all__ = [
+    "Formulation",
+    "register",
+    "get_formulation",
+    "available_methods",
+    "SolveOutcome",
+    "CvxpySolve",
+    "conic_solvers",
+    "resolve_solver",
+    "InaccurateWarning",
+]
+
+
+class InaccurateWarning(UserWarning):
+    """A solver returned an inaccurate ("almost solved") solution."""
+
+
+# A formulation is a callable (problem, solver, **options) -> Result.
+Formulation = Callable[..., object]
+
+_REGISTRY: dict[str, tuple[Formulation, str]] = {}
+
+
+def register(name: str, description: str) -> Callable[[Formulation], Formulation]:
+    """Decorator: register a formulation under ``name``."""
+
+    def deco(fn: Formulation) -> Formulation:
+        _REGISTRY[name] = (fn, description)
+        return fn
+
+    return deco
+
+
+def available_methods() -> dict[str, str]:
+    """Registered formulation names → one-line descriptions."""
+    return {name: desc for name, (_, desc) in sorted(_REGISTRY.items())}
+
+
+def get_formulation(name: str) -> Formulation:
+    """The formulation registered as ``name``; an unknown name lists the valid ones."""
+    try:
+        return _REGISTRY[name][0]
+    except KeyError:
+        raise InvalidInputError("method", name, f"unknown method; valid: {', '.join(sorted(_REGISTRY))}") from None
+
+
+def conic_solvers() -> list[str]:
+    """Installed CVXPY solvers that accept second-order cones (Clarabel first)."""
+    from cvxpy.reductions.solvers.defines import INSTALLED_CONIC_SOLVERS, SOLVER_MAP_CONIC
+
+    names = [n for n in INSTALLED_CONIC_SOLVERS if cp.SOC in SOLVER_MAP_CONIC[n].SUPPORTED_CONSTRAINTS]
+    names.sort(key=lambda n: (n != "CLARABEL", n))
+    return names
+
+
+def resolve_solver(solver: str | None, *, needs_soc: bool) -> str:
+    """Normalise a CVXPY solver name; raise InvalidInputError listing the installed choices."""
+    name = "CLARABEL" if solver is None else str(solver).upper()
+    valid = conic_solvers() if needs_soc else sorted(cp.installed_solvers())
+    if name not in valid:
+        raise InvalidInputError(
+            "solver",
+            solver,
+            f"not an installed {'conic (SOC) ' if needs_soc else ''}CVXPY solver; valid: {', '.join(valid)}",
+        )
+    return name
+
+
+def _raw_status(raw: object, fallback: str) -> str:
+    """The solver's own status string from a raw ``solve_via_data`` result."""
+    status = getattr(raw, "status", None)  # Clarabel DefaultSolution
+    if status is not None:
+        return str(status)
+    if isinstance(raw, dict):
+        info = raw.get("info")
+        if isinstance(info, dict):
+            for key in ("status", "infostring", "exitFlag"):
+                if key in info:
+                    return str(info[key])
+        for key in ("status", "exitflag"):
+            if key in raw:
+                return str(raw[key])
+    return fallback
+
+
+@dataclass(frozen=True)
+class SolveOutcome:
+    """One solve: cvxpy status, the solver's own status, iterations and time [s]."""
+
+    status: str
+    raw_status: str
+    iterations: int
+    seconds: float
+
+    @property
+    def inaccurate(self) -> bool:
+        """True for cvxpy's ``optimal_inaccurate``."""
+        return self.status == cp.OPTIMAL_INACCURATE
+
+    @property
+    def ok(self) -> bool:
+        """True when a solution is present (optimal or inaccurate)."""
+        return self.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
+
+
+class CvxpySolve:
+    """A CVXPY problem compiled once for one solver and re-solved as its parameters change.
+
+    ``build()`` compiles (timed as build time); ``solve()`` re-applies the current parameter values
+    (cvxpy's DPP fast path), calls the solver and unpacks the variables, keeping the solver's status.
+    """
+
+    def __init__(self, problem: cp.Problem, solver: str, options: dict[str, object] | None = None) -> None:
+        self.problem = problem
+        self.solver = solver
+        self.options = dict(options or {})
+        t0 = time.perf_counter()
+        self._compile()
+        self.build_time_s = time.perf_counter() - t0
+
+    def _compile(self) -> tuple[dict, object, object]:
+        return self.problem.get_problem_data(self.solver, solver_opts=self.options)
+
+    def solve(self) -> SolveOutcome:
+        """Solve with the current parameter values."""
+        t0 = time.perf_counter()
+        data, chain, inverse = self._compile()
+        try:
+            raw = chain.solve_via_data(self.problem, data, False, False, self.options)
+        except cp.error.SolverError as exc:
+            return SolveOutcome("solver_error", str(exc), 0, time.perf_counter() - t0)
+        try:
+            self.problem.unpack_results(raw, chain, inverse)
+        except cp.error.SolverError:
+            raw_status = _raw_status(raw, "solver_error")
+            return SolveOutcome(
+                "solver_error", raw_status, int(getattr(raw, "iterations", 0) or 0), time.perf_counter() - t0
+            )
+        status = str(self.problem.status)
+        iters = self.problem.solver_stats.num_iters or 0
+        return SolveOutcome(status, _raw_status(raw, status), int(iters), time.perf_counter() - t0)
+
+
+def check_outcome(outcome: SolveOutcome, method: str, solver: str, stage: int = -1) -> None:
+    """Raise SolverError unless a solution is present; warn when it is inaccurate."""
+    if not outcome.ok:
+        raise SolverError(method, solver, outcome.raw_status, stage=stage, detail=f"cvxpy status {outcome.status}")
+    if outcome.inaccurate:
+        where = f" at stage {stage}" if stage >= 0 else ""
+        msg = f"{method}/{solver}{where}: inaccurate solution (solver status {outcome.raw_status!r})"
+        log.warning(msg)
+        warnings.warn(msg, InaccurateWarning, stacklevel=3)

@@ -1,0 +1,357 @@
+"""TOPP-RA as per-stage LPs (Pham & Pham, "A new approach to time-optimal path parameterization based
+on reachability analysis", IEEE T-RO 2018; seed §3.2).
+
+State x = b = ṡ², control u = a = s̈, transition x_{k+1} = x_k + 2Δ_k u_k. At stage k the admissible
+pairs satisfy the rows of the Problem: lo_k ≤ Au_k·u + Ax_k·x ≤ hi_k, where b̂ = x + 2Δ_k w1 u folds the
+scheme into the coefficients (Au = F + 2Δ w1 G, Ax = G).
+
+* controllable sets (backward): K_N = {b_N}; K_k = [min x, max x] over admissible (u, x) at k with
+  0 ≤ x ≤ b_upper_k and x + 2Δ_k u ∈ K_{k+1} — two 2-variable LPs per stage;
+* greedy forward pass: x_0 = b_0; u_k = max u with (u, x_k) admissible and x_k + 2Δ_k u ∈ K_{k+1};
+* reachable sets: L_0 = {b_0}; L_{k+1} = {x + 2Δ_k u : x ∈ L_k, (u, x) admissible} ∩ χ_{k+1}, with
+  χ_k the states from which one admissible step into [0, b_upper_{k+1}] exists (χ_N = [0, b_upper_N]).
+
+The greedy profile is feasible and its duration is ≥ the SOCP optimum on the same grid.
+
+Each LP shape is built once as a DPP-parametrised CVXPY problem and re-solved with new parameter values
+(:class:`CvxpyStageSolver`). Stage solvers are chosen by name through :data:`STAGE_SOLVERS`.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import cvxpy as cp
+import numpy as np
+
+from ..errors import InfeasibleError, InvalidInputError
+from ..problem import Problem
+from ..result import Profile, Result, Timings
+from .base import CvxpySolve, SolveOutcome, check_outcome, register
+
+log = logging.getLogger(__name__)
+
+__all__ = ["solve_toppra_lp", "StageData", "CvxpyStageSolver", "STAGE_SOLVERS", "register_stage_solver"]
+
+METHOD = "toppra-lp"
+
+
+@dataclass(frozen=True, eq=False)
+class StageData:
+    """Stage-LP data: rows lo ≤ Au·u + Ax·x ≤ hi, all of shape (N, r); ``two_delta`` = 2Δ_k, shape (N,)."""
+
+    Au: np.ndarray
+    Ax: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    two_delta: np.ndarray
+    x_upper: np.ndarray  # (N+1,) b_upper
+
+    @classmethod
+    def linear(cls, problem: Problem) -> StageData:
+        """The rows of a Problem without √b̂ terms."""
+        rows = problem.rows
+        _, w1 = problem.weights
+        two_delta = 2.0 * problem.delta
+        return cls(
+            Au=rows.F + (two_delta * w1)[:, None] * rows.G,
+            Ax=rows.G.copy(),
+            lo=rows.lo.copy(),
+            hi=rows.hi.copy(),
+            two_delta=two_delta,
+            x_upper=problem.b_upper.copy(),
+        )
+
+    @property
+    def N(self) -> int:
+        """Number of stages."""
+        return int(self.Au.shape[0])
+
+
+class StageSolver:
+    """Interface of a stage-LP backend. Each call returns (solution, SolveOutcome)."""
+
+    name = "abstract"
+
+    def __init__(self, data: StageData) -> None:
+        self.data = data
+        self.build_time_s = 0.0
+
+    def lp2(
+        self, k: int, c: tuple[float, float], xlo: float, xhi: float, tlo: float, thi: float
+    ) -> tuple[np.ndarray, SolveOutcome]:
+        """min c·(u, x) s.t. rows_k, xlo ≤ x ≤ xhi, tlo ≤ x + 2Δ_k u ≤ thi; returns (u, x)."""
+        raise NotImplementedError
+
+    def lp1(self, k: int, x: float, tlo: float, thi: float, relax: float = 0.0) -> tuple[float, SolveOutcome]:
+        """max u s.t. rows_k at this fixed x (widened by ``relax``), tlo ≤ x + 2Δ_k u ≤ thi."""
+        raise NotImplementedError
+
+
+class CvxpyStageSolver(StageSolver):
+    """Stage LPs as two parametrised CVXPY problems (2-variable and 1-variable), compiled once."""
+
+    name = "CLARABEL"
+
+    def __init__(self, data: StageData, solver: str = "CLARABEL", options: dict[str, object] | None = None) -> None:
+        super().__init__(data)
+        self.name = solver
+        r = data.Au.shape[1]
+        t0 = time.perf_counter()
+        # 2-variable LP in (u, x)
+        z = cp.Variable(2, name="ux")
+        self._au, self._ax = cp.Parameter(r, name="Au"), cp.Parameter(r, name="Ax")
+        self._lo, self._hi = cp.Parameter(r, name="lo"), cp.Parameter(r, name="hi")
+        self._xlo, self._xhi = cp.Parameter(name="xlo"), cp.Parameter(name="xhi")
+        self._tlo, self._thi = cp.Parameter(name="tlo"), cp.Parameter(name="thi")
+        self._dd, self._c = cp.Parameter(nonneg=True, name="two_delta"), cp.Parameter(2, name="c")
+        row = cp.multiply(self._au, z[0]) + cp.multiply(self._ax, z[1])
+        nxt = z[1] + self._dd * z[0]
+        self._z = z
+        prob2 = cp.Problem(
+            cp.Minimize(self._c @ z),
+            [
+                row >= self._lo,
+                row <= self._hi,
+                z[1] >= self._xlo,
+                z[1] <= self._xhi,
+                nxt >= self._tlo,
+                nxt <= self._thi,
+            ],
+        )
+        # 1-variable LP in u at fixed x (bounds shifted on our side: products of parameters are not DPP)
+        u = cp.Variable(name="u")
+        self._au1 = cp.Parameter(r, name="Au1")
+        self._rlo, self._rhi = cp.Parameter(r, name="rlo"), cp.Parameter(r, name="rhi")
+        self._dd1 = cp.Parameter(nonneg=True, name="two_delta1")
+        self._ulo, self._uhi = cp.Parameter(name="ulo"), cp.Parameter(name="uhi")
+        self._u = u
+        row1 = cp.multiply(self._au1, u)
+        prob1 = cp.Problem(
+            cp.Maximize(u),
+            [row1 >= self._rlo, row1 <= self._rhi, self._dd1 * u >= self._ulo, self._dd1 * u <= self._uhi],
+        )
+        self._set2(0, (0.0, 1.0), 0.0, 1.0, 0.0, 1.0)
+        self._set1(0, 0.0, 0.0, 1.0)
+        opts = dict(options or {})
+        self._p2 = CvxpySolve(prob2, solver, opts)
+        self._p1 = CvxpySolve(prob1, solver, opts)
+        self.build_time_s = time.perf_counter() - t0
+
+    def _set2(self, k: int, c: tuple[float, float], xlo: float, xhi: float, tlo: float, thi: float) -> None:
+        d = self.data
+        self._au.value, self._ax.value = d.Au[k], d.Ax[k]
+        self._lo.value, self._hi.value = d.lo[k], d.hi[k]
+        self._xlo.value, self._xhi.value = xlo, xhi
+        self._tlo.value, self._thi.value = tlo, thi
+        self._dd.value = d.two_delta[k]
+        self._c.value = np.asarray(c, dtype=float)
+
+    def _set1(self, k: int, x: float, tlo: float, thi: float, relax: float = 0.0) -> None:
+        d = self.data
+        self._au1.value = d.Au[k]
+        self._rlo.value = d.lo[k] - d.Ax[k] * x - relax
+        self._rhi.value = d.hi[k] - d.Ax[k] * x + relax
+        self._dd1.value = d.two_delta[k]
+        self._ulo.value, self._uhi.value = tlo - x, thi - x
+
+    def lp2(
+        self, k: int, c: tuple[float, float], xlo: float, xhi: float, tlo: float, thi: float
+    ) -> tuple[np.ndarray, SolveOutcome]:
+        self._set2(k, c, xlo, xhi, tlo, thi)
+        out = self._p2.solve()
+        value = self._z.value if out.ok else None
+        return (np.asarray(value, dtype=float) if value is not None else np.full(2, np.nan)), out
+
+    def lp1(self, k: int, x: float, tlo: float, thi: float, relax: float = 0.0) -> tuple[float, SolveOutcome]:
+        self._set1(k, x, tlo, thi, relax)
+        out = self._p1.solve()
+        value = self._u.value if out.ok else None
+        return (float(value) if value is not None else float("nan")), out
+
+
+StageSolverFactory = Callable[[StageData, dict[str, object]], StageSolver]
+
+#: stage-LP backends by ``--solver`` name; CVXPY LP solvers are added lazily in :func:`make_stage_solver`.
+STAGE_SOLVERS: dict[str, StageSolverFactory] = {}
+
+
+def register_stage_solver(name: str, factory: StageSolverFactory) -> None:
+    """Register a non-CVXPY stage-LP backend (e.g. ``"exact"``)."""
+    STAGE_SOLVERS[name] = factory
+
+
+def make_stage_solver(name: str | None, data: StageData, options: dict[str, object]) -> StageSolver:
+    """The stage solver called ``name`` (default CLARABEL through CVXPY)."""
+    key = "CLARABEL" if name is None else str(name)
+    if key in STAGE_SOLVERS:
+        return STAGE_SOLVERS[key](data, options)
+    upper = key.upper()
+    lp_capable = sorted(s for s in cp.installed_solvers() if s not in ("SCIPY",))
+    if upper not in lp_capable:
+        valid = sorted(STAGE_SOLVERS) + lp_capable
+        raise InvalidInputError("solver", name, f"unknown stage-LP solver; valid: {', '.join(valid)}")
+    return CvxpyStageSolver(data, upper, options)
+
+
+class _Passes:
+    """The three TOPP-RA passes over one StageData, counting iterations and solver time."""
+
+    def __init__(self, problem: Problem, stage: StageSolver) -> None:
+        self.problem = problem
+        self.stage = stage
+        self.iterations = 0
+        self.seconds = 0.0
+        self.inaccurate = False
+        self.last_status = "n/a"
+        self.relaxed = 0.0
+
+    def _account(self, out: SolveOutcome, k: int) -> None:
+        self.iterations += out.iterations
+        self.seconds += out.seconds
+        self.inaccurate |= out.inaccurate
+        self.last_status = out.raw_status
+        if out.ok:
+            check_outcome(out, METHOD, self.stage.name, stage=k)
+
+    def _infeasible(self, out: SolveOutcome, k: int, what: str) -> InfeasibleError | None:
+        if out.ok:
+            return None
+        if out.status.startswith("infeasible"):
+            return InfeasibleError(f"{METHOD}: the {what} became empty", index=k, s=float(self.problem.s[k]))
+        check_outcome(out, METHOD, self.stage.name, stage=k)  # raises SolverError
+        return None
+
+    def controllable(self) -> np.ndarray:
+        """K_k for k = N…0, shape (N+1, 2)."""
+        p, d = self.problem, self.stage.data
+        N = d.N
+        K = np.empty((N + 1, 2))
+        K[N] = (p.b_end, p.b_end)
+        for k in range(N - 1, -1, -1):
+            tlo, thi = K[k + 1]
+            bounds = []
+            for c in ((0.0, 1.0), (0.0, -1.0)):
+                z, out = self.stage.lp2(k, c, 0.0, float(d.x_upper[k]), tlo, thi)
+                err = self._infeasible(out, k, "controllable set")
+                if err is not None:
+                    raise err
+                self._account(out, k)
+                bounds.append(z[1])
+            lo_k, hi_k = max(bounds[0], 0.0), min(bounds[1], float(d.x_upper[k]))
+            K[k] = (lo_k, max(hi_k, lo_k))
+        tol = 1e-9 * max(1.0, K[0, 1])
+        if not (K[0, 0] - tol <= p.b_start <= K[0, 1] + tol):
+            raise InfeasibleError(
+                f"{METHOD}: ṡ_start={p.sd_start:g} is outside the controllable set "
+                f"[{np.sqrt(K[0, 0]):.6g}, {np.sqrt(K[0, 1]):.6g}] at the start",
+                index=0,
+                s=float(p.s[0]),
+            )
+        return K
+
+    def forward(self, K: np.ndarray) -> Profile:
+        """Greedy forward pass inside the controllable sets."""
+        p, d = self.problem, self.stage.data
+        N = d.N
+        x = np.empty(N + 1)
+        x[0] = min(max(p.b_start, K[0, 0]), K[0, 1])
+        for k in range(N):
+            tlo, thi = K[k + 1]
+            u, out = self.stage.lp1(k, float(x[k]), tlo, thi)
+            relax = 0.0
+            while not out.ok and relax < 1e-7:
+                # x_k sits on the boundary of K_k, which an interior-point solver locates to ~1e-9
+                # relative: retry with the rows widened by a tolerance far below grid_violation's 1e-6.
+                relax = 1e-10 if relax == 0.0 else 10.0 * relax
+                u, out = self.stage.lp1(k, float(x[k]), tlo, thi, relax=relax)
+            if relax > 0.0 and out.ok:
+                self.relaxed = max(self.relaxed, relax)
+            err = self._infeasible(out, k, "greedy step (x outside its controllable set)")
+            if err is not None:
+                raise err
+            self._account(out, k)
+            x[k + 1] = min(max(x[k] + d.two_delta[k] * u, tlo), thi)
+        x[0], x[N] = p.b_start, p.b_end
+        return Profile.from_b(p.s, x)
+
+    def reachable(self) -> np.ndarray:
+        """L_k for k = 0…N, shape (N+1, 2) (intersected with the one-step sets χ_k)."""
+        p, d = self.problem, self.stage.data
+        N = d.N
+        chi = np.empty((N + 1, 2))
+        chi[N] = (0.0, d.x_upper[N])
+        for k in range(N):
+            vals = []
+            for c in ((0.0, 1.0), (0.0, -1.0)):
+                z, out = self.stage.lp2(k, c, 0.0, float(d.x_upper[k]), 0.0, float(d.x_upper[k + 1]))
+                if not out.ok:
+                    vals = [np.nan, np.nan]
+                    break
+                self._account(out, k)
+                vals.append(z[1])
+            chi[k] = vals
+        L = np.full((N + 1, 2), np.nan)
+        L[0] = (p.b_start, p.b_start)
+        for k in range(N):
+            if np.isnan(L[k]).any() or np.isnan(chi[k + 1]).any():
+                break
+            vals = []
+            for sign in (1.0, -1.0):
+                c = (sign * d.two_delta[k], sign * 1.0)
+                z, out = self.stage.lp2(k, c, float(L[k, 0]), float(L[k, 1]), 0.0, float(d.x_upper[k + 1]))
+                if not out.ok:
+                    vals = [np.nan, np.nan]
+                    break
+                self._account(out, k)
+                vals.append(z[1] + d.two_delta[k] * z[0])
+            lo_k, hi_k = max(vals[0], chi[k + 1, 0]), min(vals[1], chi[k + 1, 1])
+            L[k + 1] = (lo_k, hi_k) if lo_k <= hi_k + 1e-9 * max(1.0, abs(hi_k)) else (np.nan, np.nan)
+        return L
+
+
+@register(METHOD, "TOPP-RA: per-stage LPs (controllable sets, greedy forward pass, reachable sets)")
+def solve_toppra_lp(problem: Problem, solver: str | None = None, **options: object) -> Result:
+    """Solve the time-optimal problem with TOPP-RA's per-stage LPs.
+
+    Parameters
+    ----------
+    problem : Problem
+    solver : str, optional
+        Stage-LP backend: a CVXPY LP solver (default ``"CLARABEL"``) or a registered backend.
+    **options
+        ``reachable`` (bool, default True): also compute the reachable sets. The rest go to the solver.
+    """
+    reachable = bool(options.pop("reachable", True))
+    if problem.rows.has_sqrt:
+        raise InvalidInputError(
+            "viscous", problem.robot.viscous.tolist(), "toppra-lp does not handle viscous friction yet; use socp"
+        )
+    data = StageData.linear(problem)
+    t0 = time.perf_counter()
+    stage = make_stage_solver(solver, data, dict(options))
+    build = time.perf_counter() - t0
+    passes = _Passes(problem, stage)
+    K = passes.controllable()
+    profile = passes.forward(K)
+    L = passes.reachable() if reachable else np.empty((0, 2))
+    notes = ()
+    if passes.relaxed:
+        notes = (f"forward pass widened some rows by {passes.relaxed:g} (normalised) at boundary states",)
+    return Result(
+        problem=problem,
+        profile=profile,
+        method=METHOD,
+        solver=stage.name,
+        status="inaccurate" if passes.inaccurate else "optimal",
+        solver_status=passes.last_status,
+        timings=Timings(coefficients_s=problem.coefficient_time_s, build_s=build, solve_s=passes.seconds),
+        settings={"scheme": problem.scheme, "reachable": reachable, "solver_options": dict(options)},
+        controllable=K,
+        reachable=L,
+        iterations=passes.iterations,
+        notes=notes,
+    )

@@ -1,0 +1,113 @@
+"""Metrics, one definition each (DESIGN §2), used by tests, the CLI and the benchmark alike.
+
+* ``duration`` T [s] = Σ 2Δ_k/(√b_k + √b_{k+1}).
+* ``torque_jump`` = max over interior grid points k and joints j of |τ_j(s_k⁺) − τ_j(s_k⁻)|/τmax_j, with
+  left/right using a_{k−1}/a_k at the same b_k, i.e. |m_j(s_k)(a_k − a_{k−1})|/τmax_j. A bang–bang switch
+  scores ≈ 2; a smooth profile O(Δ).
+* ``torque_rate`` [1/s] = max |Δτ_j|/Δt / τmax_j over consecutive time samples.
+* ``grid_violation`` = max normalised excess of any limit row at the constraint points (torque rows:
+  (|τ_j| − τmax_j)₊/τmax_j with the formulation's linear model), and of the velocity bound at the grid points.
+* ``continuous_violation`` = the same on dense time samples with τ re-evaluated by pinocchio RNEA from
+  (q, q̇, q̈)(t), independent of any linear model. It is O(Δ) for every grid method.
+* ``gap`` = T / T_socp − 1 against the SOCP on the same grid.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from .problem import Problem
+    from .result import Profile, Result
+    from .trajectory import Trajectory
+
+__all__ = [
+    "Metrics",
+    "torque_jump",
+    "torque_rate",
+    "grid_violation",
+    "continuous_violation",
+    "gap",
+    "evaluate",
+]
+
+
+def torque_jump(problem: Problem, profile: Profile) -> float:
+    """max_k,j |m_j(s_k)(a_k − a_{k−1})| / τmax_j over interior grid points (dimensionless)."""
+    if profile.a.shape[0] < 2:
+        return 0.0
+    m = problem.nodes.m[1:-1]
+    jump = np.abs(m * np.diff(profile.a)[:, None]) / problem.robot.torque_scale
+    return float(jump.max(initial=0.0))
+
+
+def torque_rate(problem: Problem, trajectory: Trajectory) -> float:
+    """max |Δτ_j|/Δt / τmax_j over consecutive samples [1/s]."""
+    dt = np.diff(trajectory.t)
+    keep = dt > 1e-12
+    if not keep.any():
+        return 0.0
+    rate = np.abs(np.diff(trajectory.tau, axis=0))[keep] / dt[keep, None] / problem.robot.torque_scale
+    return float(rate.max(initial=0.0))
+
+
+def _velocity_excess(b: np.ndarray, b_upper: np.ndarray) -> float:
+    finite = np.isfinite(b_upper) & (b_upper > 0)
+    if not finite.any():
+        return 0.0
+    return float(np.maximum(np.sqrt(b[finite] / b_upper[finite]) - 1.0, 0.0).max(initial=0.0))
+
+
+def grid_violation(problem: Problem, profile: Profile) -> float:
+    """Max normalised limit excess at the constraint points (rows) and grid points (velocity)."""
+    rows = problem.rows.violation(profile.a, problem.b_hat(profile.b))
+    return max(float(rows.max(initial=0.0)), _velocity_excess(profile.b, problem.b_upper))
+
+
+def continuous_violation(problem: Problem, trajectory: Trajectory) -> float:
+    """Max normalised limit excess on the time samples, τ by RNEA + friction (dimensionless)."""
+    robot = problem.robot
+    tau = trajectory.tau
+    excess = np.maximum(tau - robot.torque_upper, robot.torque_lower - tau) / robot.torque_scale
+    worst = float(np.maximum(excess, 0.0).max(initial=0.0))
+    for values, limits in ((trajectory.dq, robot.velocity_limits), (trajectory.ddq, robot.acceleration_limits)):
+        finite = np.isfinite(limits)
+        if finite.any():
+            rel = np.abs(values[:, finite]) / limits[finite] - 1.0
+            worst = max(worst, float(np.maximum(rel, 0.0).max(initial=0.0)))
+    return worst
+
+
+def gap(duration: float, socp_duration: float) -> float:
+    """T / T_socp − 1."""
+    return float(duration / socp_duration - 1.0)
+
+
+@dataclass(frozen=True)
+class Metrics:
+    """All metrics of one result (see module docstring for the definitions)."""
+
+    duration: float
+    torque_jump: float
+    torque_rate: float
+    grid_violation: float
+    continuous_violation: float
+
+    def as_dict(self) -> dict[str, float]:
+        """Plain dict of the metric values."""
+        return asdict(self)
+
+
+def evaluate(result: Result, dt: float = 1e-3) -> Metrics:
+    """Compute every metric for ``result``; the trajectory is sampled every ``dt`` seconds."""
+    traj = result.trajectory(dt=dt)
+    return Metrics(
+        duration=result.duration,
+        torque_jump=torque_jump(result.problem, result.profile),
+        torque_rate=torque_rate(result.problem, traj),
+        grid_violation=grid_violation(result.problem, result.profile),
+        continuous_violation=continuous_violation(result.problem, traj),
+    )

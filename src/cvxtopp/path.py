@@ -1,0 +1,216 @@
+"""Geometric joint paths q(s) with exact first and second derivatives.
+
+A :class:`JointPath` maps a path coordinate s ∈ [s_start, s_end] to joint positions q(s) [rad], with
+q′(s) = dq/ds and q″(s) = d²q/ds² evaluated analytically (never by finite differences).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from .errors import InvalidInputError
+
+__all__ = ["JointPath"]
+
+Evaluator = Callable[[np.ndarray, int], np.ndarray]
+
+
+@dataclass(frozen=True, eq=False)
+class JointPath:
+    """A joint-space path q(s).
+
+    Attributes
+    ----------
+    evaluate : callable
+        ``evaluate(s, order)`` with ``s`` of shape (P,) returns q (order 0), q′ (1) or q″ (2), shape (P, n).
+    s_start, s_end : float
+        Path-coordinate range; ``s_end > s_start``.
+    dof : int
+        Number of joints n.
+    name : str
+        Label for reports.
+    """
+
+    evaluate: Evaluator
+    s_start: float
+    s_end: float
+    dof: int
+    name: str = "path"
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.s_start) and np.isfinite(self.s_end)):
+            raise InvalidInputError("s", (self.s_start, self.s_end), "path range must be finite")
+        if not self.s_end > self.s_start:
+            raise InvalidInputError("s", (self.s_start, self.s_end), "zero-length path: need s_end > s_start")
+
+    # ------------------------------------------------------------------ evaluation
+    def _eval(self, s: np.ndarray | float, order: int) -> np.ndarray:
+        arr = np.atleast_1d(np.asarray(s, dtype=float))
+        out = np.asarray(self.evaluate(arr, order), dtype=float)
+        return out.reshape(arr.shape[0], self.dof)
+
+    def q(self, s: np.ndarray | float) -> np.ndarray:
+        """Joint positions q(s), shape (P, n) [rad]."""
+        return self._eval(s, 0)
+
+    def dq(self, s: np.ndarray | float) -> np.ndarray:
+        """First derivative q′(s), shape (P, n) [rad per path unit]."""
+        return self._eval(s, 1)
+
+    def ddq(self, s: np.ndarray | float) -> np.ndarray:
+        """Second derivative q″(s), shape (P, n) [rad per path unit²]."""
+        return self._eval(s, 2)
+
+    @property
+    def length(self) -> float:
+        """s_end − s_start, in path units."""
+        return float(self.s_end - self.s_start)
+
+    # ------------------------------------------------------------------ constructors
+    @classmethod
+    def from_waypoints(cls, s: np.ndarray, q: np.ndarray, name: str = "waypoints") -> JointPath:
+        """A cubic spline through waypoints (not-a-knot ends, as toppra's ``SplineInterpolator``).
+
+        Parameters
+        ----------
+        s : ndarray, shape (W,)
+            Strictly increasing path coordinates of the waypoints.
+        q : ndarray, shape (W, n)
+            Joint positions at the waypoints [rad].
+        """
+        s = np.asarray(s, dtype=float).reshape(-1)
+        q = np.asarray(q, dtype=float)
+        if q.ndim == 1:
+            q = q[:, None]
+        if q.ndim != 2 or q.shape[0] != s.shape[0]:
+            raise InvalidInputError("q", q.shape, f"need one row of joint values per s value ({s.shape[0]})")
+        if s.shape[0] < 2:
+            raise InvalidInputError("s", s.tolist(), "need at least 2 waypoints")
+        if not np.isfinite(s).all():
+            raise InvalidInputError("s", s.tolist(), "contains NaN or inf")
+        bad_q = np.argwhere(~np.isfinite(q))
+        if bad_q.size:
+            i, j = (int(v) for v in bad_q[0])
+            raise InvalidInputError(f"q[{i}, {j}]", float(q[i, j]), "waypoints contain NaN or inf")
+        steps = np.diff(s)
+        if (steps <= 0).any():
+            i = int(np.flatnonzero(steps <= 0)[0])
+            raise InvalidInputError(
+                "s", (float(s[i]), float(s[i + 1])), f"must be strictly increasing (rows {i} and {i + 1})"
+            )
+        bc = "not-a-knot" if s.shape[0] >= 4 else "natural"
+        spline = CubicSpline(s, q, axis=0, bc_type=bc)
+        derivs = (spline, spline.derivative(1), spline.derivative(2))
+
+        def evaluate(x: np.ndarray, order: int) -> np.ndarray:
+            return derivs[order](x)
+
+        return cls(evaluate, float(s[0]), float(s[-1]), q.shape[1], name)
+
+    @classmethod
+    def from_csv(cls, path: str | Path, dof: int | None = None) -> JointPath:
+        """Read waypoints from a CSV with header ``s,q1,…,qn``; ``dof`` checks the column count."""
+        path = Path(path)
+        if not path.is_file():
+            raise InvalidInputError("waypoints", str(path), "CSV file not found")
+        try:
+            text = path.read_text()
+        except (OSError, UnicodeDecodeError) as exc:
+            raise InvalidInputError("waypoints", str(path), f"unreadable: {exc}") from exc
+        lines = [ln for ln in text.splitlines() if ln.strip()]
+        if not lines:
+            raise InvalidInputError("waypoints", str(path), "CSV is empty")
+        header = [h.strip() for h in lines[0].split(",")]
+        if len(header) < 2 or header[0] != "s":
+            raise InvalidInputError("waypoints", str(path), f"header must be 's,q1,...,qn', got {lines[0]!r}")
+        rows = []
+        for lineno, line in enumerate(lines[1:], start=2):
+            cells = line.split(",")
+            if len(cells) != len(header):
+                raise InvalidInputError(
+                    "waypoints", f"{path}:{lineno}", f"expected {len(header)} columns, got {len(cells)}"
+                )
+            try:
+                rows.append([float(c) for c in cells])
+            except ValueError as exc:
+                raise InvalidInputError("waypoints", f"{path}:{lineno}", f"not a number: {exc}") from exc
+        data = np.asarray(rows, dtype=float).reshape(-1, len(header))
+        if dof is not None and data.shape[1] - 1 != dof:
+            raise InvalidInputError(
+                "waypoints", str(path), f"has {data.shape[1] - 1} joint columns but the robot has {dof} joints"
+            )
+        return cls.from_waypoints(data[:, 0], data[:, 1:], name=path.stem)
+
+    @classmethod
+    def two_link_circle(
+        cls,
+        center: tuple[float, float] = (0.0, 1.0),
+        radius: float = 0.5,
+        lengths: tuple[float, float] = (1.0, 1.0),
+    ) -> JointPath:
+        """The seed's circle (§4) for the planar two-link arm, by analytic inverse kinematics.
+
+        The end effector runs once round the circle of ``radius`` [m] about ``center`` [m], starting at its
+        leftmost point and counter-clockwise. s is arc length [m], s ∈ [0, 2π·radius]. The elbow branch is
+        q2 ≥ 0. Derivatives come through the analytic Jacobian J: q′ = J⁻¹p′ and q″ = J⁻¹(p″ − J̇q′).
+        """
+        cx, cy = center
+        l1, l2 = lengths
+        r = float(radius)
+
+        def evaluate(s: np.ndarray, order: int) -> np.ndarray:
+            theta = np.pi + s / r
+            x = cx + r * np.cos(theta)
+            y = cy + r * np.sin(theta)
+            d = (x**2 + y**2 - l1**2 - l2**2) / (2.0 * l1 * l2)
+            if np.any(np.abs(d) > 1.0):
+                raise InvalidInputError("path", "circle", "circle leaves the two-link workspace")
+            q2 = np.arctan2(np.sqrt(1.0 - d**2), d)
+            q1 = np.arctan2(y, x) - np.arctan2(l2 * np.sin(q2), l1 + l2 * np.cos(q2))
+            if order == 0:
+                return np.stack([q1, q2], axis=1)
+            s1, c1 = np.sin(q1), np.cos(q1)
+            s12, c12 = np.sin(q1 + q2), np.cos(q1 + q2)
+            # J = dp/dq
+            j11, j12 = -l1 * s1 - l2 * s12, -l2 * s12
+            j21, j22 = l1 * c1 + l2 * c12, l2 * c12
+            det = j11 * j22 - j12 * j21  # = l1 l2 sin(q2)
+            dx, dy = -np.sin(theta), np.cos(theta)  # p' (unit speed)
+            dq1 = (j22 * dx - j12 * dy) / det
+            dq2 = (-j21 * dx + j11 * dy) / det
+            if order == 1:
+                return np.stack([dq1, dq2], axis=1)
+            ddx, ddy = -np.cos(theta) / r, -np.sin(theta) / r  # p''
+            w12 = dq1 + dq2
+            hx = -l1 * c1 * dq1**2 - l2 * c12 * w12**2  # J̇ q'
+            hy = -l1 * s1 * dq1**2 - l2 * s12 * w12**2
+            rx, ry = ddx - hx, ddy - hy
+            ddq1 = (j22 * rx - j12 * ry) / det
+            ddq2 = (-j21 * rx + j11 * ry) / det
+            return np.stack([ddq1, ddq2], axis=1)
+
+        return cls(evaluate, 0.0, 2.0 * np.pi * r, 2, "circle")
+
+    @classmethod
+    def random_waypoints(
+        cls,
+        dof: int,
+        n_waypoints: int = 6,
+        seed: int = 0,
+        amplitude: float = 1.0,
+        lower: np.ndarray | None = None,
+        upper: np.ndarray | None = None,
+    ) -> JointPath:
+        """A seeded random spline path: ``n_waypoints`` uniform in ±``amplitude`` rad (or [lower, upper]),
+        with s the cumulative joint-space chord length normalised to [0, 1]."""
+        rng = np.random.default_rng(seed)
+        lo = -amplitude * np.ones(dof) if lower is None else np.asarray(lower, dtype=float)
+        hi = amplitude * np.ones(dof) if upper is None else np.asarray(upper, dtype=float)
+        q = rng.uniform(lo, hi, size=(n_waypoints, dof))
+        chord = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(q, axis=0), axis=1))])
+        return cls.from_waypoints(chord / chord[-1], q, name=f"random{seed}")

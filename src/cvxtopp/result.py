@@ -1,0 +1,197 @@
+"""Profiles and results.
+
+Glossary (used throughout cvxtopp):
+
+* ``s``  path coordinate [path units]; grid s_0 < … < s_N.
+* ``sd`` ṡ = ds/dt [path units/s]; ``b`` = ṡ² (state x of TOPP-RA); ``a`` = ``sdd`` = s̈ (control u).
+* a is constant on each interval, so b_{k+1} = b_k + 2·a_k·Δ_k and the duration is exact:
+  T = Σ_k 2Δ_k / (√b_k + √b_{k+1}).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from types import MappingProxyType
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .errors import InvalidInputError
+
+if TYPE_CHECKING:
+    from .problem import Problem
+    from .trajectory import Trajectory
+
+__all__ = ["Profile", "Timings", "Result", "interval_times", "profile_duration", "STATUSES"]
+
+#: ``optimal``: solved to the solver's tolerance; ``inaccurate``: the solver said "almost solved" /
+#: "optimal inaccurate" — usable with care, flagged everywhere.
+STATUSES = ("optimal", "inaccurate")
+
+_EMPTY_SETS = np.empty((0, 2))
+
+
+def interval_times(s: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Exact time of each interval under constant s̈: 2Δ_k/(√b_k + √b_{k+1}), shape (N,) [s]."""
+    sd = np.sqrt(np.maximum(b, 0.0))
+    den = sd[:-1] + sd[1:]
+    with np.errstate(divide="ignore"):
+        return np.where(den > 0, 2.0 * np.diff(s) / np.where(den > 0, den, 1.0), np.inf)
+
+
+def profile_duration(s: np.ndarray, b: np.ndarray) -> float:
+    """T = Σ 2Δ_k/(√b_k + √b_{k+1}) [s]."""
+    return float(interval_times(s, b).sum())
+
+
+@dataclass(frozen=True, eq=False)
+class Profile:
+    """A time law on the grid.
+
+    Attributes
+    ----------
+    s : ndarray, shape (N+1,)
+        Grid [path units].
+    b : ndarray, shape (N+1,)
+        ṡ² at the grid points [(path units/s)²], ≥ 0.
+    a : ndarray, shape (N,)
+        s̈ on each interval [path units/s²]; b_{k+1} = b_k + 2 a_k Δ_k.
+    """
+
+    s: np.ndarray
+    b: np.ndarray
+    a: np.ndarray
+
+    def __post_init__(self) -> None:
+        s = np.asarray(self.s, dtype=float)
+        b = np.asarray(self.b, dtype=float)
+        a = np.asarray(self.a, dtype=float)
+        if b.shape != s.shape or a.shape != (s.shape[0] - 1,):
+            raise InvalidInputError("profile", (s.shape, b.shape, a.shape), "need s, b of (N+1,) and a of (N,)")
+        if not (np.isfinite(b).all() and np.isfinite(a).all()):
+            raise InvalidInputError("profile", "b/a", "contains NaN or inf")
+        object.__setattr__(self, "s", s)
+        object.__setattr__(self, "b", np.maximum(b, 0.0))
+        object.__setattr__(self, "a", a)
+
+    @classmethod
+    def from_b(cls, s: np.ndarray, b: np.ndarray) -> Profile:
+        """The profile whose a follows from b by b_{k+1} = b_k + 2 a_k Δ_k."""
+        b = np.maximum(np.asarray(b, dtype=float), 0.0)
+        return cls(s=s, b=b, a=np.diff(b) / (2.0 * np.diff(s)))
+
+    @property
+    def sd(self) -> np.ndarray:
+        """ṡ = √b at the grid points, shape (N+1,)."""
+        return np.sqrt(self.b)
+
+    @property
+    def duration(self) -> float:
+        """Exact duration T [s]."""
+        return profile_duration(self.s, self.b)
+
+    def times(self) -> np.ndarray:
+        """Time at each grid point, shape (N+1,) [s]; t_0 = 0."""
+        return np.concatenate([[0.0], np.cumsum(interval_times(self.s, self.b))])
+
+
+@dataclass(frozen=True)
+class Timings:
+    """Wall-clock timings [s].
+
+    ``coefficients_s``: pinocchio coefficients (the Problem); ``build_s``: building the convex program(s);
+    ``solve_s``: solver calls; ``smoothing_s``: smoothing, if any. ``total_s`` is their sum.
+    """
+
+    coefficients_s: float = 0.0
+    build_s: float = 0.0
+    solve_s: float = 0.0
+    smoothing_s: float = 0.0
+
+    @property
+    def total_s(self) -> float:
+        """Sum of all stages [s]."""
+        return self.coefficients_s + self.build_s + self.solve_s + self.smoothing_s
+
+
+@dataclass(frozen=True, eq=False)
+class Result:
+    """What a formulation (or a smoother) returns.
+
+    Attributes
+    ----------
+    problem : Problem
+    profile : Profile
+    method : str
+        Formulation name (``"socp"``, ``"toppra-lp"``, …).
+    solver : str
+        Solver name (``"CLARABEL"``, ``"exact"``, …).
+    status : {"optimal", "inaccurate"}
+    solver_status : str
+        The solver's own last status string (e.g. Clarabel's ``"Solved"``).
+    timings : Timings
+    settings : Mapping
+        Formulation settings, plain values.
+    controllable, reachable : ndarray, shape (N+1, 2)
+        TOPP-RA sets [min b, max b] per grid point; shape (0, 2) for methods that do not compute them.
+    iterations : int
+        Solver iterations (summed over stages / friction iterations).
+    history : tuple of float
+        Durations of successive convex–concave (friction) iterates; empty when not iterated.
+    smoother : str
+        ``"none"`` or the smoother's name.
+    notes : tuple of str
+        Human-readable facts about how the result was produced (repairs, caps hit, …).
+    """
+
+    problem: Problem
+    profile: Profile
+    method: str
+    solver: str
+    status: str
+    solver_status: str
+    timings: Timings
+    settings: Mapping[str, object] = field(default_factory=dict)
+    controllable: np.ndarray = field(default_factory=lambda: _EMPTY_SETS)
+    reachable: np.ndarray = field(default_factory=lambda: _EMPTY_SETS)
+    iterations: int = 0
+    history: tuple[float, ...] = ()
+    smoother: str = "none"
+    notes: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        if self.status not in STATUSES:
+            raise InvalidInputError("status", self.status, f"valid: {STATUSES}")
+        object.__setattr__(self, "settings", MappingProxyType(dict(self.settings)))
+
+    # ------------------------------------------------------------------ views
+    @property
+    def duration(self) -> float:
+        """Trajectory duration T [s]."""
+        return self.profile.duration
+
+    @property
+    def s(self) -> np.ndarray:
+        """Grid, shape (N+1,)."""
+        return self.profile.s
+
+    @property
+    def sd(self) -> np.ndarray:
+        """ṡ at the grid points, shape (N+1,)."""
+        return self.profile.sd
+
+    @property
+    def friction_iterations(self) -> int:
+        """Number of convex–concave iterations (0 when no viscous friction was handled)."""
+        return len(self.history)
+
+    def with_profile(self, profile: Profile, **changes: object) -> Result:
+        """A copy with a new profile (used by smoothers)."""
+        return replace(self, profile=profile, **changes)  # type: ignore[arg-type]
+
+    def trajectory(self, dt: float = 1e-3) -> Trajectory:
+        """Time samples of the time law, with τ re-evaluated by pinocchio RNEA (see :mod:`cvxtopp.trajectory`)."""
+        from .trajectory import sample
+
+        return sample(self.problem, self.profile, dt=dt)

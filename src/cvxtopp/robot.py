@@ -1,0 +1,278 @@
+"""Robot: a thin wrapper over a pinocchio model with per-joint limits and friction.
+
+Units: torques [N·m] (or [N] for prismatic joints), velocities [rad/s], accelerations [rad/s²],
+Coulomb friction [N·m], viscous friction [N·m·s/rad].
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import InvalidInputError
+
+log = logging.getLogger(__name__)
+
+__all__ = ["Robot"]
+
+
+def _vector(name: str, value: object, n: int, default: float, *, positive: bool) -> np.ndarray:
+    """Broadcast a scalar or length-n sequence to a float (n,) array and validate it."""
+    if value is None:
+        return np.full(n, default, dtype=float)
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(name, value, "must be a number or a list of numbers") from exc
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    if arr.shape != (n,):
+        raise InvalidInputError(name, value, f"must have length {n} (one per joint), got shape {arr.shape}")
+    if np.isnan(arr).any():
+        raise InvalidInputError(name, value, "contains NaN")
+    if positive and (arr <= 0).any():
+        raise InvalidInputError(name, value, "limits must be > 0")
+    if not positive and (arr < 0).any():
+        raise InvalidInputError(name, value, "coefficients must be >= 0")
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class Robot:
+    """A pinocchio model plus the limits and friction the time law must respect.
+
+    Attributes
+    ----------
+    model : pinocchio.Model
+        Kinematics and inertia; gravity lives in ``model.gravity``.
+    torque_lower, torque_upper : ndarray, shape (n,)
+        Torque limits [N·m]; ``torque_lower < torque_upper``.
+    coulomb : ndarray, shape (n,)
+        Coulomb friction magnitude f_c [N·m]: τ_f = f_c·sign(q̇).
+    viscous : ndarray, shape (n,)
+        Viscous friction K_v [N·m·s/rad]: τ_f = K_v·q̇.
+    velocity_limits : ndarray, shape (n,)
+        |q̇_j| ≤ v_j [rad/s]; ``inf`` means unlimited.
+    acceleration_limits : ndarray, shape (n,)
+        |q̈_j| ≤ α_j [rad/s²]; ``inf`` means unlimited.
+    name : str
+        Label used in reports.
+    """
+
+    model: pin.Model
+    torque_lower: np.ndarray
+    torque_upper: np.ndarray
+    coulomb: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    viscous: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    velocity_limits: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    acceleration_limits: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    name: str = "robot"
+
+    def __post_init__(self) -> None:
+        n = self.model.nv
+        if self.model.nq != n:
+            raise InvalidInputError("model", self.name, f"nq={self.model.nq} != nv={n}: only 1-DoF joints")
+        lo = np.asarray(self.torque_lower, dtype=float).reshape(-1)
+        hi = np.asarray(self.torque_upper, dtype=float).reshape(-1)
+        if lo.shape != (n,) or hi.shape != (n,):
+            raise InvalidInputError("torque_limits", (lo, hi), f"need {n} values per bound")
+        if not (np.isfinite(lo).all() and np.isfinite(hi).all()):
+            raise InvalidInputError("torque_limits", (lo.tolist(), hi.tolist()), "must be finite")
+        bad = np.flatnonzero(lo >= hi)
+        if bad.size:
+            j = int(bad[0])
+            raise InvalidInputError(
+                "torque_limits", (lo[j], hi[j]), f"joint {j + 1}: lower bound must be < upper bound"
+            )
+        object.__setattr__(self, "torque_lower", lo)
+        object.__setattr__(self, "torque_upper", hi)
+        for name, default, positive in (
+            ("coulomb", 0.0, False),
+            ("viscous", 0.0, False),
+            ("velocity_limits", np.inf, True),
+            ("acceleration_limits", np.inf, True),
+        ):
+            value = getattr(self, name)
+            value = None if (isinstance(value, np.ndarray) and value.size == 0) else value
+            object.__setattr__(self, name, _vector(name, value, n, default, positive=positive))
+
+    # ------------------------------------------------------------------ constructors
+    @classmethod
+    def create(
+        cls,
+        model: pin.Model,
+        torque_limits: object,
+        *,
+        coulomb: object = None,
+        viscous: object = None,
+        velocity_limits: object = None,
+        acceleration_limits: object = None,
+        name: str = "robot",
+    ) -> Robot:
+        """Build a Robot from symmetric limits (shape (n,)) or [lower, upper] pairs (shape (n, 2))."""
+        n = model.nv
+        arr = np.asarray(torque_limits, dtype=float)
+        if arr.ndim == 2 and arr.shape == (n, 2):
+            lo, hi = arr[:, 0], arr[:, 1]
+        else:
+            hi = _vector("torque_limits", torque_limits, n, np.nan, positive=True)
+            lo = -hi
+        return cls(
+            model=model,
+            torque_lower=lo,
+            torque_upper=hi,
+            coulomb=np.zeros(0) if coulomb is None else coulomb,
+            viscous=np.zeros(0) if viscous is None else viscous,
+            velocity_limits=np.zeros(0) if velocity_limits is None else velocity_limits,
+            acceleration_limits=np.zeros(0) if acceleration_limits is None else acceleration_limits,
+            name=name,
+        )
+
+    @classmethod
+    def two_link(
+        cls,
+        torque_limits: object = (20.0, 10.0),
+        *,
+        length: float = 1.0,
+        mass: float = 1.0,
+        coulomb: object = None,
+        viscous: object = None,
+    ) -> Robot:
+        """The seed paper's planar two-link arm (seed §4, eq. 24).
+
+        Two revolute joints about z in the vertical x–y plane, gravity 9.81 m/s² along −y. Each link is a
+        uniform thin rod of ``length`` [m] and ``mass`` [kg]: centre of mass at mid-link, inertia m·l²/12
+        about the COM (perpendicular axes). Torque limits default to ±20 N·m and ±10 N·m.
+        """
+        model = pin.Model()
+        model.name = "two_link"
+        rod = pin.Inertia(
+            mass,
+            np.array([length / 2.0, 0.0, 0.0]),
+            np.diag([1e-12, mass * length**2 / 12.0, mass * length**2 / 12.0]),
+        )
+        parent = 0
+        placement = pin.SE3.Identity()
+        for j in range(2):
+            parent = model.addJoint(parent, pin.JointModelRZ(), placement, f"joint{j + 1}")
+            model.appendBodyToJoint(parent, rod, pin.SE3.Identity())
+            placement = pin.SE3(np.eye(3), np.array([length, 0.0, 0.0]))
+        model.gravity.linear = np.array([0.0, -9.81, 0.0])
+        return cls.create(model, torque_limits, coulomb=coulomb, viscous=viscous, name="two-link")
+
+    @classmethod
+    def from_urdf(
+        cls,
+        path: str | Path,
+        torque_limits: object = None,
+        *,
+        coulomb: object = None,
+        viscous: object = None,
+        velocity_limits: object = None,
+        acceleration_limits: object = None,
+        name: str | None = None,
+    ) -> Robot:
+        """Load a URDF with pinocchio.
+
+        Limits default to the URDF's ``<limit effort velocity>``; friction defaults to the
+        ``<dynamics friction damping>`` tags (Coulomb and viscous). Explicit arguments override them.
+        Gravity is 9.81 m/s² along −z (pinocchio's default).
+        """
+        path = Path(path)
+        if not path.is_file():
+            raise InvalidInputError("urdf", str(path), "file not found")
+        try:
+            model = pin.buildModelFromUrdf(str(path))
+        except Exception as exc:  # pinocchio raises ValueError/RuntimeError on parse failures
+            raise InvalidInputError("urdf", str(path), f"could not be parsed: {exc}") from exc
+        if model.nv == 0:
+            raise InvalidInputError("urdf", str(path), "has no movable joints")
+        if torque_limits is None:
+            effort = np.asarray(model.effortLimit, dtype=float)
+            if not (np.isfinite(effort).all() and (effort > 0).all()):
+                raise InvalidInputError(
+                    "urdf", str(path), f"effort limits {effort.tolist()} unusable; pass torque_limits"
+                )
+            torque_limits = effort
+        if velocity_limits is None:
+            vel = np.asarray(model.velocityLimit, dtype=float)
+            velocity_limits = np.where((vel > 0) & np.isfinite(vel), vel, np.inf)
+        if coulomb is None:
+            coulomb = np.asarray(model.friction, dtype=float)
+        if viscous is None:
+            viscous = np.asarray(model.damping, dtype=float)
+        return cls.create(
+            model,
+            torque_limits,
+            coulomb=coulomb,
+            viscous=viscous,
+            velocity_limits=velocity_limits,
+            acceleration_limits=acceleration_limits,
+            name=name or model.name or path.stem,
+        )
+
+    @classmethod
+    def arm6(cls, **overrides: object) -> Robot:
+        """The 6-DoF industrial arm that ships with cvxtopp (``data/arm6.urdf``, UR5-like geometry)."""
+        urdf = Path(__file__).with_name("data") / "arm6.urdf"
+        return cls.from_urdf(urdf, name="arm6", **overrides)  # type: ignore[arg-type]
+
+    # ------------------------------------------------------------------ helpers
+    @property
+    def dof(self) -> int:
+        """Number of joints n."""
+        return int(self.model.nv)
+
+    @property
+    def torque_scale(self) -> np.ndarray:
+        """τmax_j used to normalise metrics: max(|τ_lower|, |τ_upper|), shape (n,) [N·m]."""
+        return np.maximum(np.abs(self.torque_lower), np.abs(self.torque_upper))
+
+    @property
+    def has_viscous(self) -> bool:
+        """True when any viscous coefficient is non-zero."""
+        return bool(np.any(self.viscous > 0))
+
+    def with_limits(self, **changes: object) -> Robot:
+        """A copy with some fields replaced (e.g. ``coulomb=...``, ``velocity_limits=...``)."""
+        fields = {
+            "model": self.model,
+            "torque_lower": self.torque_lower,
+            "torque_upper": self.torque_upper,
+            "coulomb": self.coulomb,
+            "viscous": self.viscous,
+            "velocity_limits": self.velocity_limits,
+            "acceleration_limits": self.acceleration_limits,
+            "name": self.name,
+        }
+        if "torque_limits" in changes:
+            scaled = Robot.create(self.model, changes.pop("torque_limits"))
+            fields["torque_lower"], fields["torque_upper"] = scaled.torque_lower, scaled.torque_upper
+        for key, value in changes.items():
+            if key not in fields:
+                raise InvalidInputError("with_limits", key, f"unknown field; valid: {sorted(fields)}")
+            fields[key] = np.zeros(0) if value is None else value
+        return Robot(**fields)  # type: ignore[arg-type]
+
+    def friction_torque(self, dq: np.ndarray) -> np.ndarray:
+        """Friction torque f_c·sign(q̇) + K_v·q̇ for joint velocities ``dq`` of shape (..., n) [N·m]."""
+        dq = np.asarray(dq, dtype=float)
+        return self.coulomb * np.sign(dq) + self.viscous * dq
+
+    def inverse_dynamics(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
+        """Rigid-body torques by pinocchio RNEA, row by row, shape (P, n) for inputs of shape (P, n).
+
+        Friction is not included; add :meth:`friction_torque`.
+        """
+        data = self.model.createData()
+        q = np.atleast_2d(q)
+        dq = np.atleast_2d(dq)
+        ddq = np.atleast_2d(ddq)
+        out = np.empty_like(q, dtype=float)
+        for i in range(q.shape[0]):
+            out[i] = pin.rnea(self.model, data, q[i], dq[i], ddq[i])
+        return out

@@ -1,0 +1,114 @@
+"""Profile → time-domain samples (t, s, ṡ, s̈, q, q̇, q̈, τ), by exact constant-s̈ integration.
+
+On interval k, s̈ = a_k is constant, so with τ the time since s_k:
+ṡ(τ) = ṡ_k + a_k τ and s(τ) = s_k + ṡ_k τ + a_k τ²/2, exactly. Joint quantities follow from the path:
+q̇ = q′ṡ, q̈ = q′s̈ + q″ṡ², and the torque is re-evaluated by pinocchio RNEA plus the friction model
+(f_c·sign(q̇) + K_v·q̇) — independently of the linear model the formulations use.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .errors import InvalidInputError
+
+if TYPE_CHECKING:
+    from .problem import Problem
+    from .result import Profile
+
+__all__ = ["Trajectory", "sample", "atomic_write_text"]
+
+
+def atomic_write_text(path: str | Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file in the same folder and a rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+@dataclass(frozen=True, eq=False)
+class Trajectory:
+    """Time samples; arrays of shape (P,) or (P, n).
+
+    Attributes
+    ----------
+    t : [s]; s : [path units]; sd : [path units/s]; sdd : [path units/s²]
+    q : [rad]; dq : [rad/s]; ddq : [rad/s²]; tau : [N·m] (RNEA + friction)
+    """
+
+    t: np.ndarray
+    s: np.ndarray
+    sd: np.ndarray
+    sdd: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    ddq: np.ndarray
+    tau: np.ndarray
+
+    @property
+    def duration(self) -> float:
+        """Final time [s]."""
+        return float(self.t[-1])
+
+    def to_csv(self, path: str | Path) -> None:
+        """Write ``t,s,sd,sdd,q1..qn,dq1..dqn,ddq1..ddqn,tau1..taun`` atomically."""
+        n = self.q.shape[1]
+        names = ["t", "s", "sd", "sdd"]
+        for prefix in ("q", "dq", "ddq", "tau"):
+            names += [f"{prefix}{j + 1}" for j in range(n)]
+        table = np.column_stack([self.t, self.s, self.sd, self.sdd, self.q, self.dq, self.ddq, self.tau])
+        lines = [",".join(names)]
+        lines += [",".join(f"{v:.12g}" for v in row) for row in table]
+        atomic_write_text(path, "\n".join(lines) + "\n")
+
+
+def sample(problem: Problem, profile: Profile, dt: float = 1e-3) -> Trajectory:
+    """Sample ``profile`` every ``dt`` seconds (the final time T is always included).
+
+    Parameters
+    ----------
+    problem : Problem
+        Supplies the path and the robot.
+    profile : Profile
+    dt : float
+        Sampling period [s], > 0.
+    """
+    if not (np.isfinite(dt) and dt > 0):
+        raise InvalidInputError("dt", dt, "sampling period must be finite and > 0")
+    grid_t = profile.times()
+    T = float(grid_t[-1])
+    if not np.isfinite(T):
+        raise InvalidInputError("profile", "b", "an interval has ṡ = 0 at both ends: infinite duration")
+    count = int(np.floor(T / dt + 1e-9))
+    if count > 5_000_000:
+        raise InvalidInputError("dt", dt, f"would give {count} samples for T={T:.6g} s; use a larger dt")
+    t = np.append(np.arange(count + 1) * dt, T) if T - count * dt > 1e-12 else np.arange(count + 1) * dt
+    t[-1] = T
+    k = np.clip(np.searchsorted(grid_t, t, side="right") - 1, 0, profile.a.shape[0] - 1)
+    tau = t - grid_t[k]
+    a = profile.a[k]
+    sd0 = profile.sd[k]
+    sd = np.maximum(sd0 + a * tau, 0.0)
+    s = profile.s[k] + sd0 * tau + 0.5 * a * tau**2
+    s = np.clip(s, profile.s[0], profile.s[-1])
+    s[-1] = profile.s[-1]
+    path, robot = problem.path, problem.robot
+    dqs, ddqs = path.dq(s), path.ddq(s)
+    q = path.q(s)
+    dq = dqs * sd[:, None]
+    ddq = dqs * a[:, None] + ddqs * (sd**2)[:, None]
+    torque = robot.inverse_dynamics(q, dq, ddq) + robot.friction_torque(dq)
+    return Trajectory(t=t, s=s, sd=sd, sdd=a, q=q, dq=dq, ddq=ddq, tau=torque)
