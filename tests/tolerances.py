@@ -1,0 +1,18 @@
+"""Every tolerance the tests use, in one place (the README's tolerance table mirrors this file)."""
+
+#: grid_violation / continuous checks at the constraint points (DESIGN §2): normalised by τmax.
+GRID_VIOLATION = 1e-6
+#: toppra-lp vs toppra (seidel) duration, relative.
+ORACLE_DURATION_REL = 1e-6
+#: socp ≤ toppra-lp holds up to this relative slack (solver precision).
+SOCP_LE_RA_REL = 1e-7
+#: at N = 1000 the SOCP and TOPP-RA durations are within this relative distance.
+SOCP_RA_CLOSE_REL = 1e-3
+#: seed scenario: toppra-lp duration within ±3 % of the seed's 1.4788 s.
+SEED_DURATION_REL = 0.03
+#: RNEA at the constraint points vs the linear model (m a + c b + g), normalised by τmax.
+RNEA_MODEL = 1e-8
+#: finite-difference checks of analytic derivatives (central differences, step 1e-6), absolute.
+FINITE_DIFFERENCE = 1e-6
+#: pinocchio identities (crba, nle, gravity) vs the path coefficients, absolute [N·m].
+PINOCCHIO_IDENTITY = 1e-9
