@@ -1,0 +1,1 @@
+"""cvxtopp test suite."""
