@@ -27,4 +27,6 @@ def solve(problem: Problem, method: str = "socp", solver: str | None = None, **o
     Result
         Never ``None``: failures raise :class:`~cvxtopp.errors.CvxtoppError` subclasses.
     """
-    return get_formulation(method)(problem, solver=solver, **options)  # type: ignore[no-any-return]
+    from .scaling import solve_normalised  # solves on s/λ with max|q′| = 1 when that is better conditioned
+
+    return solve_normalised(problem, get_formulation(method), solver=solver, **options)

@@ -31,9 +31,11 @@ from .errors import InvalidInputError
 from .path import JointPath
 from .robot import Robot
 
-__all__ = ["Problem", "ConstraintRows", "SCHEMES", "COULOMB_CONVENTIONS"]
+__all__ = ["Problem", "ConstraintRows", "SCHEMES", "COULOMB_CONVENTIONS", "SD_CAP_JOINT_SPEED"]
 
 SCHEMES = ("collocation", "midpoint")
+#: default scale-aware ṡ cap: the fastest joint of the path may move at most this fast [rad/s].
+SD_CAP_JOINT_SPEED = 1e4
 COULOMB_CONVENTIONS = ("conservative", "toppra")
 
 
@@ -92,8 +94,11 @@ class Problem:
     scheme : {"collocation", "midpoint"}
     sd_start, sd_end : float
         Boundary path velocities ṡ(0), ṡ(T) ≥ 0 [path units/s].
-    sd_max : float
-        Global cap on ṡ [path units/s]; keeps b bounded where no limit bounds it.
+    sd_max : float or None
+        Global cap on ṡ [path units/s]; keeps b bounded where no limit bounds it (where q′ ≈ 0).
+        ``None`` (the default) makes the cap scale-aware: ṡ·max_k‖q′(s_k)‖∞ ≤ ``SD_CAP_JOINT_SPEED``
+        (1e4 rad/s), so it never binds where a joint moves at a physical speed, whatever the units of s.
+        The resolved cap is :attr:`sd_cap`.
     coulomb_convention : {"conservative", "toppra"}
         How sign(q′) = 0 and sign changes are treated (see module docstring).
     """
@@ -104,7 +109,7 @@ class Problem:
     scheme: str = "collocation"
     sd_start: float = 0.0
     sd_end: float = 0.0
-    sd_max: float = 1e4
+    sd_max: float | None = None
     coulomb_convention: str = "conservative"
 
     s: np.ndarray = field(init=False, repr=False)
@@ -112,6 +117,7 @@ class Problem:
     nodes: PathCoefficients = field(init=False, repr=False)
     rows: ConstraintRows = field(init=False, repr=False)
     b_upper: np.ndarray = field(init=False, repr=False)
+    sd_cap: float = field(init=False, repr=False)
     coefficient_time_s: float = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -130,8 +136,8 @@ class Problem:
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0):
                 raise InvalidInputError(name, value, "boundary path velocity must be finite and >= 0")
-        if not (np.isfinite(self.sd_max) and self.sd_max > 0):
-            raise InvalidInputError("sd_max", self.sd_max, "must be finite and > 0")
+        if self.sd_max is not None and not (np.isfinite(self.sd_max) and self.sd_max > 0):
+            raise InvalidInputError("sd_max", self.sd_max, "must be finite and > 0 (or None: scale-aware)")
         s = self._make_grid()
         object.__setattr__(self, "s", s)
 
@@ -148,6 +154,15 @@ class Problem:
             )
         else:
             points = path_coefficients(self.robot, self.path, 0.5 * (s[:-1] + s[1:]))
+        dq_ref = float(np.abs(nodes.dq).max(initial=0.0))
+        if not np.isfinite(dq_ref):
+            raise InvalidInputError("path", self.path.name, "q′ is NaN or inf on the grid")
+        if dq_ref == 0.0:
+            raise InvalidInputError(
+                "path", self.path.name, "q′ = 0 at every grid point: the path does not move (zero joint-space length)"
+            )
+        cap = SD_CAP_JOINT_SPEED / dq_ref if self.sd_max is None else float(self.sd_max)
+        object.__setattr__(self, "sd_cap", cap)
         object.__setattr__(self, "nodes", nodes)
         object.__setattr__(self, "points", points)
         object.__setattr__(self, "rows", self._make_rows(nodes, points))
@@ -236,7 +251,7 @@ class Problem:
 
     def _make_b_upper(self, nodes: PathCoefficients) -> np.ndarray:
         vel = self.robot.velocity_limits
-        cap = np.full(self.s.shape[0], self.sd_max**2)
+        cap = np.full(self.s.shape[0], self.sd_cap**2)
         finite = np.isfinite(vel)
         if finite.any():
             dq = np.abs(nodes.dq[:, finite])

@@ -6,7 +6,12 @@ Coulomb friction [N·m], viscous friction [N·m·s/rad].
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import os
+import tempfile
+import xml.etree.ElementTree as ET
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -18,6 +23,25 @@ from .errors import InvalidInputError
 log = logging.getLogger(__name__)
 
 __all__ = ["Robot"]
+
+
+@contextlib.contextmanager
+def _captured_stderr_fd(sink: list[str]) -> Iterator[None]:
+    """Capture what C++ code (urdfdom) writes to file descriptor 2 into ``sink`` instead of the terminal."""
+    try:
+        saved = os.dup(2)
+    except OSError:  # no usable fd 2: nothing to capture
+        yield
+        return
+    with tempfile.TemporaryFile(mode="w+b") as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            sink.append(tmp.read().decode(errors="replace"))
 
 
 def _vector(name: str, value: object, n: int, default: float, *, positive: bool) -> np.ndarray:
@@ -186,9 +210,22 @@ class Robot:
         if not path.is_file():
             raise InvalidInputError("urdf", str(path), "file not found")
         try:
-            model = pin.buildModelFromUrdf(str(path))
+            root = ET.parse(path).getroot()
+        except (ET.ParseError, OSError, UnicodeDecodeError) as exc:
+            raise InvalidInputError("urdf", str(path), f"not well-formed XML: {exc}") from exc
+        if root.tag != "robot":
+            raise InvalidInputError("urdf", str(path), f"root element is <{root.tag}>, not <robot>")
+        messages: list[str] = []
+        try:
+            with _captured_stderr_fd(messages):
+                model = pin.buildModelFromUrdf(str(path))
         except Exception as exc:  # pinocchio raises ValueError/RuntimeError on parse failures
-            raise InvalidInputError("urdf", str(path), f"could not be parsed: {exc}") from exc
+            said = " ".join(" ".join(messages).split())[:200]
+            raise InvalidInputError(
+                "urdf", str(path), f"could not be parsed: {exc}" + (f" ({said})" if said else "")
+            ) from exc
+        if messages and messages[0].strip():
+            log.warning("urdf parser said: %s", " ".join(messages[0].split()))
         if model.nv == 0:
             raise InvalidInputError("urdf", str(path), "has no movable joints")
         if torque_limits is None:

@@ -22,7 +22,8 @@ import cvxpy as cp
 import numpy as np
 import scipy.sparse as sp
 
-from ..errors import InfeasibleError, SolverError
+from ..diagnose import infeasible_error
+from ..errors import SolverError
 from ..problem import Problem
 from ..result import Profile, Result, Timings
 from .base import CvxpySolve, check_outcome, register, resolve_solver
@@ -166,9 +167,7 @@ class SocpModel:
     def _solve_once(self, method: str) -> tuple[np.ndarray, object]:
         outcome = self._solve.solve()
         if outcome.status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
-            raise InfeasibleError(
-                f"{method}: no admissible time law on this grid (solver {self.solver}: {outcome.raw_status})"
-            )
+            raise infeasible_error(self.problem, method, self.solver, outcome.raw_status)
         check_outcome(outcome, method, self.solver)
         value = self.b.value
         if value is None:

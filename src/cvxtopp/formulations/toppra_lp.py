@@ -27,7 +27,8 @@ from dataclasses import dataclass
 import cvxpy as cp
 import numpy as np
 
-from ..errors import InfeasibleError, InvalidInputError
+from ..diagnose import infeasible_error
+from ..errors import CvxtoppError, InvalidInputError
 from ..problem import Problem
 from ..result import Profile, Result, Timings
 from .base import CvxpySolve, SolveOutcome, check_outcome, register
@@ -217,11 +218,12 @@ class _Passes:
         if out.ok:
             check_outcome(out, METHOD, self.stage.name, stage=k)
 
-    def _infeasible(self, out: SolveOutcome, k: int, what: str) -> InfeasibleError | None:
+    def _infeasible(self, out: SolveOutcome, k: int, what: str) -> CvxtoppError | None:
         if out.ok:
             return None
         if out.status.startswith("infeasible"):
-            return InfeasibleError(f"{METHOD}: the {what} became empty", index=k, s=float(self.problem.s[k]))
+            log.info("%s: the %s became empty at stage %d; diagnosing", METHOD, what, k)
+            return infeasible_error(self.problem, METHOD, self.stage.name, f"{what} empty at stage {k}")
         check_outcome(out, METHOD, self.stage.name, stage=k)  # raises SolverError
         return None
 
@@ -245,11 +247,8 @@ class _Passes:
             K[k] = (lo_k, max(hi_k, lo_k))
         tol = 1e-9 * max(1.0, K[0, 1])
         if not (K[0, 0] - tol <= p.b_start <= K[0, 1] + tol):
-            raise InfeasibleError(
-                f"{METHOD}: ṡ_start={p.sd_start:g} is outside the controllable set "
-                f"[{np.sqrt(K[0, 0]):.6g}, {np.sqrt(K[0, 1]):.6g}] at the start",
-                index=0,
-                s=float(p.s[0]),
+            raise infeasible_error(
+                p, METHOD, self.stage.name, f"ṡ_start outside K_0 = [{np.sqrt(K[0, 0]):.6g}, {np.sqrt(K[0, 1]):.6g}]"
             )
         return K
 

@@ -1,0 +1,139 @@
+"""Path-coordinate normalisation: solve on s̃ = s/λ so that max‖q̃′‖∞ = 1, then map the answer back.
+
+The duration of a time law does not depend on how the path coordinate is scaled: with s = λ s̃,
+
+    q̃(s̃) = q(λ s̃),  q̃′ = λ q′,  q̃″ = λ² q″,  ṡ = λ ṡ̃,  b = λ² b̃,  a = λ ã,
+
+the rows F·a + G·b̂ + H·√b̂ are unchanged (m̃ = λm, c̃ = λ²c, K_v q̃′√b̃ = K_v q′√b) and so is
+T = Σ 2Δ_k/(√b_k + √b_{k+1}). The discrete problems on the grids s_k and s_k/λ are therefore the same
+problem, but their numbers are not equally pleasant for an interior-point solver: a path given in
+millimetres of arc (s ∈ [0, 1e3]) or in fractions of a micro-motion has b spanning many decades, and
+Clarabel then ends "AlmostSolved", "InsufficientProgress", or — worse — "Solved" a few 1e-4 above the
+optimum. Choosing λ = 1/max_k‖q′(s_k)‖∞ makes ṡ̃ a joint speed in rad/s, which is O(1) for robots.
+
+:func:`solve_normalised` is what :func:`cvxtopp.solve` calls. It solves the problem as given when
+max‖q′‖∞ is already within :data:`RESCALE_BAND`, and otherwise solves the rescaled problem and returns a
+Result on the caller's Problem (profile, sets and infeasibility locations in the caller's units).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+from collections.abc import Callable
+
+import numpy as np
+
+from .errors import InfeasibleError
+from .path import JointPath
+from .problem import Problem
+from .result import Profile, Result, Timings
+
+log = logging.getLogger(__name__)
+
+__all__ = ["RESCALE_BAND", "path_speed_scale", "rescaled_problem", "solve_normalised"]
+
+#: solve the problem as given when max‖q′‖∞ lies in this band [rad per path unit]; rescale otherwise.
+RESCALE_BAND = (0.1, 100.0)
+
+
+def path_speed_scale(problem: Problem) -> float:
+    """max over grid points k and joints j of |q′_j(s_k)| [rad per path unit] (> 0 for a valid Problem)."""
+    return float(np.abs(problem.nodes.dq).max())
+
+
+def rescaled_problem(problem: Problem, lam: float) -> Problem:
+    """The same problem on the path coordinate s̃ = s/``lam`` (grid s_k/λ, boundary ṡ/λ, cap ṡ/λ).
+
+    Parameters
+    ----------
+    problem : Problem
+    lam : float
+        λ > 0 [path units per rescaled unit].
+
+    Returns
+    -------
+    Problem
+        A new Problem whose coefficients are those of ``problem`` scaled as in the module docstring.
+    """
+    path = problem.path
+    lam = float(lam)
+
+    def evaluate(x: np.ndarray, order: int) -> np.ndarray:
+        return lam**order * np.asarray(path.evaluate(lam * np.asarray(x, dtype=float), order), dtype=float)
+
+    scaled_path = JointPath(evaluate, path.s_start / lam, path.s_end / lam, path.dof, path.name)
+    return Problem(
+        problem.robot,
+        scaled_path,
+        problem.s / lam,
+        scheme=problem.scheme,
+        sd_start=problem.sd_start / lam,
+        sd_end=problem.sd_end / lam,
+        sd_max=problem.sd_cap / lam,
+        coulomb_convention=problem.coulomb_convention,
+    )
+
+
+def _scale_sets(sets: np.ndarray, factor: float) -> np.ndarray:
+    sets = np.asarray(sets, dtype=float)
+    return sets * factor if sets.size else sets
+
+
+def solve_normalised(
+    problem: Problem, formulation: Callable[..., Result], solver: str | None = None, **options: object
+) -> Result:
+    """Run ``formulation`` on ``problem``, on a normalised path coordinate when that is better conditioned.
+
+    Parameters
+    ----------
+    problem : Problem
+        The caller's problem; the returned Result refers to it.
+    formulation : callable
+        ``formulation(problem, solver=..., **options) -> Result`` (a registered method).
+    solver : str, optional
+    **options
+        Passed to the formulation unchanged (every option of the shipped methods is scale-free).
+
+    Returns
+    -------
+    Result
+        On ``problem``'s grid; when rescaled, ``settings["path_rescale"]`` holds λ and a note says so.
+
+    Raises
+    ------
+    InfeasibleError
+        With the grid index and joint of the rescaled solve and s in the caller's units.
+    """
+    scale = path_speed_scale(problem)
+    if RESCALE_BAND[0] <= scale <= RESCALE_BAND[1]:
+        return formulation(problem, solver=solver, **options)
+    lam = 1.0 / scale
+    scaled = rescaled_problem(problem, lam)
+    log.info("solving on s/λ with λ=%.6g (max|q′| = %.6g)", lam, scale)
+    try:
+        inner = formulation(scaled, solver=solver, **options)
+    except InfeasibleError as exc:
+        diagnosis = getattr(exc, "diagnosis", None)
+        if diagnosis is not None:
+            raise diagnosis.rescaled(lam, problem).error() from exc
+        index = exc.index
+        s = float(problem.s[index]) if 0 <= index <= problem.N else float("nan")
+        raise InfeasibleError(f"{exc} [solved on s/{lam:.6g}]", index=index, s=s, joint=exc.joint) from exc
+    profile = Profile.from_b(problem.s, inner.profile.b * lam**2)
+    t = inner.timings
+    return dataclasses.replace(
+        inner,
+        problem=problem,
+        profile=profile,
+        controllable=_scale_sets(inner.controllable, lam**2),
+        reachable=_scale_sets(inner.reachable, lam**2),
+        timings=Timings(
+            coefficients_s=problem.coefficient_time_s + scaled.coefficient_time_s,
+            build_s=t.build_s,
+            solve_s=t.solve_s,
+            smoothing_s=t.smoothing_s,
+        ),
+        settings={**dict(inner.settings), "path_rescale": lam},
+        notes=(*inner.notes, f"solved on s/λ with λ={lam:.6g} so that max|q′| = 1 (conditioning)"),
+    )
