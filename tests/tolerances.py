@@ -16,3 +16,7 @@ RNEA_MODEL = 1e-8
 FINITE_DIFFERENCE = 1e-6
 #: pinocchio identities (crba, nle, gravity) vs the path coefficients, absolute [N·m].
 PINOCCHIO_IDENTITY = 1e-9
+#: a benchmark row against `cvxtopp solve --json` for the same scenario (same code path: equal up to rounding).
+BENCH_VS_CLI_REL = 1e-9
+#: maximum velocity curve (bisection) against an LP solved point by point, relative to b.
+MVC_VS_LP_REL = 1e-6

@@ -1,0 +1,492 @@
+"""Benchmark suites: scenarios (robot × path × grid sizes × limits × friction) and the methods to run on them.
+
+A **suite** is a named list of :class:`Scenario`. Each scenario is run at every grid size in ``grids`` with
+every method × smoother × solver it lists (see :mod:`cvxtopp.bench.runner`). Two suites are built in:
+
+* ``default`` — what ``cvxtopp bench`` runs: the seed's two-link circle (Shen et al., seed §4) at
+  N ∈ {100, 250, 500, 1000, 2000}; the same circle with Coulomb f_c = (1.0, 0.5) N·m and viscous
+  K_v = (2.0, 1.0) N·m·s/rad friction; eight seeded random waypoint paths on the shipped 6-DoF ``arm6``
+  (torque limits only; its URDF velocity limits are removed so that the runs exercise the dynamics rows); two of
+  them again *with* the URDF velocity limits (3.15 rad/s), where the SOCP is known to end "inaccurate"; and,
+  when example-robot-data is installed, UR5 and Panda scenarios with their URDF torque and velocity limits.
+* ``quick`` — a smoke test for CI (< 2 min on two cores): the circle at N ∈ {100, 250}, one arm6 path.
+
+Suite files
+-----------
+A suite can also be read from a TOML (``.toml``, parsed by :mod:`tomllib`) or JSON (``.json``) file with the
+same structure::
+
+    name = "my-suite"
+    description = "what it is for"
+
+    [defaults]                      # any Scenario field; applies to every scenario below
+    grids = [250]
+    solvers = ["all"]
+
+    [[scenario]]
+    name = "circle"
+    robot = "two-link"              # two-link | arm6 | urdf:PATH | erd:ur5 | erd:panda | erd:xarm7
+    path = "circle"                 # circle | random:SEED | waypoints:CSV
+    grids = [100, 1000]
+    sets_at = [1000]                # toppra-lp also computes the reachable sets here; profiles are kept
+
+    [[scenario]]
+    name = "arm6"
+    robot = "arm6"
+    path = "random"
+    seeds = [1, 2, 3]               # expands into arm6-s1, arm6-s2, arm6-s3 with path random:SEED
+    velocity_limits = "none"        # "robot" (the model's own, default) | "none" | [v1, …, vn] rad/s
+
+Fields (all optional except ``name``, ``robot`` and ``path``): see :class:`Scenario`. Unknown keys are an
+error that lists the valid ones. ``benchmarks/*.toml`` holds the built-in suites written in this format.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from dataclasses import dataclass, field, fields, replace
+from importlib.metadata import PackageNotFoundError, distribution
+from pathlib import Path
+
+import numpy as np
+import tomllib
+
+from ..errors import InvalidInputError
+from ..path import JointPath
+from ..robot import Robot
+
+log = logging.getLogger(__name__)
+
+__all__ = [
+    "Scenario",
+    "Suite",
+    "load_suite",
+    "builtin_suites",
+    "build_robot",
+    "build_path",
+    "missing_requirement",
+    "SEED_FRICTION",
+]
+
+#: the friction of the seed's scenario with friction (seed eq. 12–13): (f_c [N·m], K_v [N·m·s/rad]) per joint.
+SEED_FRICTION = ((1.0, 0.5), (2.0, 1.0))
+
+BASE_METHODS = ("socp", "toppra-lp")
+ALL_METHODS = ("socp", "toppra-lp", "smooth-socp")
+ALL_SMOOTHERS = ("none", "bezier", "improved-bezier")
+
+#: example-robot-data models: URDF below the package's ``robots`` folder, joints to lock (fingers).
+ERD_ROBOTS: dict[str, tuple[str, tuple[str, ...]]] = {
+    "ur5": ("ur_description/urdf/ur5_robot.urdf", ()),
+    "panda": ("panda_description/urdf/panda.urdf", ("panda_finger_joint1", "panda_finger_joint2")),
+    "xarm7": ("xarm_description/urdf/xarm7.urdf", ()),
+}
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One benchmark scenario.
+
+    Attributes
+    ----------
+    name : str
+        Unique label used in tables and file names.
+    robot : str
+        ``two-link`` (seed eq. 24), ``arm6`` (shipped URDF), ``urdf:PATH`` or ``erd:NAME`` (example-robot-data:
+        ``ur5``, ``panda``, ``xarm7``; URDF effort and velocity limits, URDF friction ignored).
+    path : str
+        ``circle`` (the seed's circle, two-link only), ``random:SEED`` (seeded random waypoints, joint
+        amplitude ±1 rad, kept inside the model's position limits) or ``waypoints:CSV``.
+    grids : tuple of int
+        Grid sizes N (uniform intervals).
+    scheme : str
+        ``collocation`` (default) or ``midpoint``.
+    coulomb, viscous : tuple of float
+        Friction per joint, f_c [N·m] and K_v [N·m·s/rad]; empty = none.
+    velocity_limits : str or tuple of float
+        ``"robot"`` keeps the model's own limits, ``"none"`` removes them, or values [rad/s].
+    acceleration_limits : tuple of float
+        Joint acceleration limits [rad/s²]; empty = none.
+    torque_scale : float
+        Multiplies the torque limits.
+    methods : tuple of str
+        Formulations: any of ``socp``, ``toppra-lp``, ``smooth-socp`` (δ = the torque_jump that improved-bezier
+        reached on the toppra-lp base, so the two compare at equal jump).
+    smoothers : tuple of str
+        ``none``, ``bezier``, ``improved-bezier``; applied to the base methods socp and toppra-lp.
+    solvers : tuple of str
+        CVXPY conic solvers for the SOCP; ``"all"`` = every installed one (:func:`conic_solvers`).
+    solver_grids : tuple of int
+        Grid sizes at which the solvers other than Clarabel run (empty = every grid).
+    exact_stage_solver : bool
+        Also run toppra-lp with ``solver="exact"`` when that stage solver is registered.
+    peers : bool
+        Run the external peers (toppra seidel, copp-py) when installed and when the scenario has no friction.
+    sets_at : tuple of int
+        Grid sizes at which toppra-lp also computes the reachable sets and the run's profiles are saved for
+        the figures.
+    description : str
+        One line for the report.
+    """
+
+    name: str
+    robot: str
+    path: str
+    grids: tuple[int, ...] = (250,)
+    scheme: str = "collocation"
+    coulomb: tuple[float, ...] = ()
+    viscous: tuple[float, ...] = ()
+    velocity_limits: str | tuple[float, ...] = "robot"
+    acceleration_limits: tuple[float, ...] = ()
+    torque_scale: float = 1.0
+    methods: tuple[str, ...] = ALL_METHODS
+    smoothers: tuple[str, ...] = ALL_SMOOTHERS
+    solvers: tuple[str, ...] = ("all",)
+    solver_grids: tuple[int, ...] = ()
+    exact_stage_solver: bool = True
+    peers: bool = True
+    sets_at: tuple[int, ...] = ()
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        if not self.name or "/" in self.name:
+            raise InvalidInputError("scenario.name", self.name, "must be a non-empty name without '/'")
+        grids = tuple(int(n) for n in self.grids)
+        if not grids or min(grids) < 2:
+            raise InvalidInputError("scenario.grids", self.grids, f"{self.name}: need grid sizes N >= 2")
+        object.__setattr__(self, "grids", grids)
+        for name in ("coulomb", "viscous", "acceleration_limits"):
+            object.__setattr__(self, name, tuple(float(v) for v in getattr(self, name)))
+        for name in ("methods", "smoothers", "solvers"):
+            object.__setattr__(self, name, tuple(str(v) for v in getattr(self, name)))
+        object.__setattr__(self, "solver_grids", tuple(int(n) for n in self.solver_grids))
+        object.__setattr__(self, "sets_at", tuple(int(n) for n in self.sets_at))
+        vel = self.velocity_limits
+        if not isinstance(vel, str):
+            object.__setattr__(self, "velocity_limits", tuple(float(v) for v in vel))
+        elif vel not in ("robot", "none"):
+            raise InvalidInputError("scenario.velocity_limits", vel, "use 'robot', 'none' or a list of numbers")
+        bad = [m for m in self.methods if m not in ALL_METHODS]
+        if bad:
+            raise InvalidInputError("scenario.methods", bad, f"valid: {', '.join(ALL_METHODS)}")
+        bad = [m for m in self.smoothers if m not in ALL_SMOOTHERS]
+        if bad:
+            raise InvalidInputError("scenario.smoothers", bad, f"valid: {', '.join(ALL_SMOOTHERS)}")
+        if not (np.isfinite(self.torque_scale) and self.torque_scale > 0):
+            raise InvalidInputError("scenario.torque_scale", self.torque_scale, "must be finite and > 0")
+
+    @property
+    def has_friction(self) -> bool:
+        """True when any friction coefficient is non-zero."""
+        return any(v != 0 for v in self.coulomb + self.viscous)
+
+    def limits_text(self, robot: Robot | None = None) -> str:
+        """A short human description of the limits and friction (for the report).
+
+        With the built ``robot``, "velocity" appears only when some joint velocity limit is finite.
+        """
+        parts = ["torque" if self.torque_scale == 1.0 else f"torque×{self.torque_scale:g}"]
+        if robot is not None:
+            vel = robot.velocity_limits[np.isfinite(robot.velocity_limits)]
+            if vel.size:
+                parts.append(f"velocity ≤ {vel.min():g}…{vel.max():g} rad/s")
+        elif self.velocity_limits == "robot":
+            parts.append("velocity (model)")
+        elif self.velocity_limits != "none":
+            parts.append("velocity")
+        if self.acceleration_limits:
+            parts.append("acceleration")
+        if any(self.coulomb):
+            parts.append("Coulomb f_c=(" + ", ".join(f"{v:g}" for v in self.coulomb) + ") N·m")
+        if any(self.viscous):
+            parts.append("viscous K_v=(" + ", ".join(f"{v:g}" for v in self.viscous) + ") N·m·s/rad")
+        return ", ".join(parts)
+
+
+@dataclass(frozen=True)
+class Suite:
+    """A named list of scenarios."""
+
+    name: str
+    scenarios: tuple[Scenario, ...]
+    description: str = ""
+    dt: float = 1e-3
+    source: str = field(default="builtin", compare=False)
+
+    def __post_init__(self) -> None:
+        names = [s.name for s in self.scenarios]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise InvalidInputError("suite.scenario", dup, "scenario names must be unique")
+        if not self.scenarios:
+            raise InvalidInputError("suite", self.name, "has no scenarios")
+        if not (np.isfinite(self.dt) and self.dt > 0):
+            raise InvalidInputError("suite.dt", self.dt, "must be finite and > 0")
+
+
+# ----------------------------------------------------------------------------- built-in suites
+def _default_suite() -> Suite:
+    circle = Scenario(
+        "circle",
+        "two-link",
+        "circle",
+        grids=(100, 250, 500, 1000, 2000),
+        solver_grids=(100, 250, 500, 1000),
+        sets_at=(1000,),
+        description="seed §4: planar two-link arm, τmax = (20, 10) N·m, circle r = 0.5 m about (0, 1) m",
+    )
+    fc, kv = SEED_FRICTION
+    friction = Scenario(
+        "circle-friction",
+        "two-link",
+        "circle",
+        grids=(250, 1000),
+        coulomb=fc,
+        viscous=kv,
+        solver_grids=(250,),
+        description="the seed's circle with Coulomb f_c = (1.0, 0.5) N·m and viscous K_v = (2.0, 1.0) N·m·s/rad",
+    )
+    arm = tuple(
+        Scenario(
+            f"arm6-s{seed}",
+            "arm6",
+            f"random:{seed}",
+            grids=(500,),
+            velocity_limits="none",
+            description="shipped 6-DoF arm, 6 random waypoints, torque limits only",
+        )
+        for seed in range(1, 9)
+    )
+    arm_vel = tuple(
+        Scenario(
+            f"arm6-vel-s{seed}",
+            "arm6",
+            f"random:{seed}",
+            grids=(500,),
+            velocity_limits="robot",
+            description="shipped 6-DoF arm, random waypoints, torque + URDF velocity limits 3.15 rad/s",
+        )
+        for seed in (1, 2)
+    )
+    erd = tuple(
+        Scenario(
+            f"{name}-s{seed}",
+            f"erd:{name}",
+            f"random:{seed}",
+            grids=(500,),
+            velocity_limits="robot",
+            description=f"example-robot-data {name}{locked}, random waypoints, URDF torque + velocity limits",
+        )
+        for name, locked in (("ur5", ""), ("panda", " (fingers locked)"))
+        for seed in (1, 2)
+    )
+    return Suite(
+        "default",
+        (circle, friction) + arm + arm_vel + erd,
+        description="the seed's circle, with friction, random 6-DoF paths; UR5/Panda with example-robot-data",
+    )
+
+
+def _quick_suite() -> Suite:
+    circle = Scenario(
+        "circle",
+        "two-link",
+        "circle",
+        grids=(100, 250),
+        solver_grids=(100,),
+        sets_at=(250,),
+        description="seed §4: planar two-link arm on the circle (smoke test)",
+    )
+    arm = Scenario(
+        "arm6-s1",
+        "arm6",
+        "random:1",
+        grids=(100,),
+        velocity_limits="none",
+        solvers=("CLARABEL",),
+        description="shipped 6-DoF arm, random waypoints (seed 1), torque limits only",
+    )
+    return Suite("quick", (circle, arm), description="CI smoke test: the same kinds of files, in < 2 minutes")
+
+
+def builtin_suites() -> dict[str, Suite]:
+    """The built-in suites by name (``default``, ``quick``)."""
+    return {"default": _default_suite(), "quick": _quick_suite()}
+
+
+# ----------------------------------------------------------------------------- suite files
+_SCENARIO_KEYS = tuple(f.name for f in fields(Scenario))
+
+
+def _scenario_from_mapping(entry: dict[str, object], defaults: dict[str, object], where: str) -> list[Scenario]:
+    merged = {**defaults, **entry}
+    seeds = merged.pop("seeds", None)
+    unknown = sorted(set(merged) - set(_SCENARIO_KEYS))
+    if unknown:
+        raise InvalidInputError(where, unknown, f"unknown keys; valid: {', '.join(_SCENARIO_KEYS + ('seeds',))}")
+    for key in ("name", "robot", "path"):
+        if key not in merged:
+            raise InvalidInputError(where, key, "is required")
+    kwargs = {k: (tuple(v) if isinstance(v, list) else v) for k, v in merged.items()}
+    if seeds is None:
+        return [Scenario(**kwargs)]  # type: ignore[arg-type]
+    if not isinstance(seeds, list) or not seeds:
+        raise InvalidInputError(f"{where}.seeds", seeds, "must be a non-empty list of integers")
+    base = Scenario(**{**kwargs, "path": "random:0"})  # type: ignore[arg-type]
+    return [replace(base, name=f"{base.name}-s{int(s)}", path=f"random:{int(s)}") for s in seeds]
+
+
+def suite_from_mapping(data: dict[str, object], source: str = "mapping") -> Suite:
+    """Build a :class:`Suite` from parsed TOML/JSON (see the module docstring for the format)."""
+    unknown = sorted(set(data) - {"name", "description", "dt", "defaults", "scenario"})
+    if unknown:
+        raise InvalidInputError(
+            "suite", unknown, "unknown top-level keys; valid: name, description, dt, defaults, scenario"
+        )
+    defaults = dict(data.get("defaults", {}))  # type: ignore[call-overload]
+    entries = data.get("scenario", [])
+    if not isinstance(entries, list) or not entries:
+        raise InvalidInputError("suite.scenario", entries, "need a non-empty list of [[scenario]] tables")
+    scenarios: list[Scenario] = []
+    for i, entry in enumerate(entries):
+        if not isinstance(entry, dict):
+            raise InvalidInputError(f"scenario[{i}]", entry, "must be a table")
+        scenarios += _scenario_from_mapping(entry, defaults, f"scenario[{i}]")
+    return Suite(
+        name=str(data.get("name", Path(source).stem)),
+        scenarios=tuple(scenarios),
+        description=str(data.get("description", "")),
+        dt=float(data.get("dt", 1e-3)),  # type: ignore[arg-type]
+        source=source,
+    )
+
+
+def load_suite(spec: str) -> Suite:
+    """``default``, ``quick`` or the path of a ``.toml`` / ``.json`` suite file."""
+    builtins = builtin_suites()
+    if spec in builtins:
+        return builtins[spec]
+    path = Path(spec)
+    if not path.is_file():
+        raise InvalidInputError("suite", spec, f"not a built-in suite ({', '.join(builtins)}) nor a file")
+    text = path.read_text()
+    try:
+        data = json.loads(text) if path.suffix.lower() == ".json" else tomllib.loads(text)
+    except (json.JSONDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise InvalidInputError("suite", spec, f"could not be parsed: {exc}") from exc
+    return suite_from_mapping(data, source=str(path))
+
+
+# ----------------------------------------------------------------------------- building the objects
+def _erd_root() -> Path | None:
+    """The ``robots`` folder of an installed example-robot-data, or None-free: raise if missing."""
+    try:
+        dist = distribution("example-robot-data")
+    except PackageNotFoundError:
+        return None
+    for rel in ("cmeel.prefix/share/example-robot-data/robots", "share/example-robot-data/robots"):
+        root = Path(str(dist.locate_file(rel)))
+        if root.is_dir():
+            return root
+    try:  # older releases ship a Python module that knows its model folder
+        import example_robot_data  # type: ignore[import-not-found]
+
+        root = Path(example_robot_data.getModelPath("ur_description/urdf/ur5_robot.urdf")) / "example-robot-data"
+        return root / "robots" if (root / "robots").is_dir() else None
+    except Exception:  # noqa: BLE001 - any failure means "not available"
+        return None
+
+
+def missing_requirement(scenario: Scenario) -> str:
+    """Empty when the scenario can run here; otherwise a one-line reason (a missing extra)."""
+    if scenario.robot.startswith("erd:"):
+        name = scenario.robot[4:]
+        if name not in ERD_ROBOTS:
+            return f"unknown example-robot-data robot {name!r} (valid: {', '.join(ERD_ROBOTS)})"
+        root = _erd_root()
+        if root is None:
+            return "example-robot-data is not installed (pip install 'cvxtopp[robots]')"
+        if not (root / ERD_ROBOTS[name][0]).is_file():
+            return f"example-robot-data has no {ERD_ROBOTS[name][0]}"
+    return ""
+
+
+def _erd_robot(name: str) -> Robot:
+    import pinocchio as pin
+
+    root = _erd_root()
+    if name not in ERD_ROBOTS or root is None:
+        raise InvalidInputError("robot", f"erd:{name}", missing_requirement(Scenario("x", f"erd:{name}", "circle")))
+    rel, locked = ERD_ROBOTS[name]
+    model = pin.buildModelFromUrdf(str(root / rel))
+    if locked:
+        ids = [model.getJointId(j) for j in locked]
+        model = pin.buildReducedModel(model, ids, pin.neutral(model))
+    return Robot.create(
+        model,
+        np.asarray(model.effortLimit, dtype=float),
+        velocity_limits=np.asarray(model.velocityLimit, dtype=float),
+        name=name,
+    )
+
+
+def build_robot(scenario: Scenario) -> Robot:
+    """The Robot of ``scenario`` with its limits and friction applied."""
+    spec = scenario.robot
+    if spec == "two-link":
+        robot = Robot.two_link()
+    elif spec == "arm6":
+        robot = Robot.arm6()
+    elif spec.startswith("urdf:"):
+        robot = Robot.from_urdf(spec[5:])
+    elif spec.startswith("erd:"):
+        robot = _erd_robot(spec[4:])
+    else:
+        raise InvalidInputError("robot", spec, "valid: two-link, arm6, urdf:PATH, erd:ur5|panda|xarm7")
+    n = robot.dof
+    changes: dict[str, object] = {
+        "coulomb": np.asarray(scenario.coulomb) if scenario.coulomb else np.zeros(n),
+        "viscous": np.asarray(scenario.viscous) if scenario.viscous else np.zeros(n),
+    }
+    if scenario.velocity_limits == "none":
+        changes["velocity_limits"] = np.inf
+    elif not isinstance(scenario.velocity_limits, str):
+        changes["velocity_limits"] = np.asarray(scenario.velocity_limits)
+    if scenario.acceleration_limits:
+        changes["acceleration_limits"] = np.asarray(scenario.acceleration_limits)
+    if scenario.torque_scale != 1.0:
+        changes["torque_limits"] = np.stack(
+            [robot.torque_lower * scenario.torque_scale, robot.torque_upper * scenario.torque_scale], axis=1
+        )
+    return robot.with_limits(**changes)
+
+
+def build_path(scenario: Scenario, robot: Robot) -> JointPath:
+    """The JointPath of ``scenario`` for ``robot``.
+
+    ``random:SEED`` draws 6 waypoints uniformly in q_mid ± min(1 rad, 0.4·range) per joint, where q_mid and
+    range come from the model's position limits (±1 rad when the limits are infinite), so the path stays inside
+    the joint range.
+    """
+    spec = scenario.path
+    if spec == "circle":
+        if robot.dof != 2:
+            raise InvalidInputError("path", spec, f"the circle is for the two-link robot, not {robot.dof} joints")
+        return JointPath.two_link_circle()
+    if spec.startswith("waypoints:"):
+        return JointPath.from_csv(spec[len("waypoints:") :], dof=robot.dof)
+    if spec.startswith("random:"):
+        try:
+            seed = int(spec[len("random:") :])
+        except ValueError:
+            raise InvalidInputError("path", spec, "random:SEED needs an integer seed") from None
+        lo = np.asarray(robot.model.lowerPositionLimit, dtype=float)
+        hi = np.asarray(robot.model.upperPositionLimit, dtype=float)
+        finite = np.isfinite(lo) & np.isfinite(hi) & (hi > lo) & (hi - lo < 1e6)
+        mid = np.where(finite, 0.5 * (lo + hi), 0.0)
+        half = np.where(finite, np.minimum(1.0, 0.4 * (hi - lo)), 1.0)
+        if scenario.robot in ("arm6", "two-link"):  # same path as `cvxtopp solve --path random:SEED`
+            return JointPath.random_waypoints(robot.dof, seed=seed)
+        return JointPath.random_waypoints(robot.dof, seed=seed, lower=mid - half, upper=mid + half)
+    raise InvalidInputError("path", spec, "valid: circle, random:SEED, waypoints:CSV")
