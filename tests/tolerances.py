@@ -20,3 +20,13 @@ PINOCCHIO_IDENTITY = 1e-9
 BENCH_VS_CLI_REL = 1e-9
 #: maximum velocity curve (bisection) against an LP solved point by point, relative to b.
 MVC_VS_LP_REL = 1e-6
+#: torques recomputed by pinocchio RNEA + friction from (s, ṡ) alone vs their limits, relative to τmax.
+FRICTION_RECHECK_REL = 1e-6
+#: convex–concave / linearised-pass durations may rise by at most this relative amount (solver accuracy).
+CCP_MONOTONE_REL = 1e-8
+#: ordering of durations frictionless ≤ Coulomb ≤ Coulomb + viscous holds up to this relative slack.
+FRICTION_ORDER_REL = 1e-7
+#: soundness of the linearised stage rows: true row excess where the linear rows hold (normalised).
+LINEARISATION_SOUND = 1e-12
+#: a linearised TOPP-RA pass may end the passes by rising this much (the greedy pass is not an optimiser).
+RA_PASS_RISE_REL = 1e-5

@@ -43,6 +43,29 @@ def parse_vector(field: str, text: str | None, n: int) -> np.ndarray | None:
     return np.asarray(values)
 
 
+def parse_limits(field: str, text: str | None, current: np.ndarray) -> np.ndarray | None:
+    """Parse ``--vel-limit`` / ``--acc-limit``: a comma list (or one value for all joints), or a scale.
+
+    ``V1,V2,…`` sets the limits [rad/s or rad/s²] (``inf`` removes a joint's limit); ``xF`` (e.g. ``x0.5``)
+    multiplies the robot's current limits — the URDF's, for a URDF robot — by F > 0. Joints without a limit
+    stay unlimited under a scale; a scale of a robot with no finite limit is an error.
+    """
+    if text is None:
+        return None
+    spec = text.strip()
+    if spec[:1] in ("x", "X", "*"):
+        try:
+            factor = float(spec[1:])
+        except ValueError:
+            raise InvalidInputError(field, text, "a scale is written xF, e.g. x0.5") from None
+        if not (np.isfinite(factor) and factor > 0):
+            raise InvalidInputError(field, text, "the scale F in xF must be finite and > 0")
+        if not np.isfinite(current).any():
+            raise InvalidInputError(field, text, "the robot has no finite limits to scale; give V1,V2,… instead")
+        return np.asarray(current, dtype=float) * factor
+    return parse_vector(field, text, current.shape[0])
+
+
 def build_robot(spec: str):  # noqa: ANN201 - returns Robot
     """Robot from a ``--robot`` spec: ``two-link``, ``arm6`` or ``urdf:PATH``."""
     from .robot import Robot
@@ -90,7 +113,7 @@ def apply_limit_options(robot, args: argparse.Namespace):  # noqa: ANN001, ANN20
         if value is not None:
             changes[key] = value
     for option, key in (("vel_limit", "velocity_limits"), ("acc_limit", "acceleration_limits")):
-        value = parse_vector(f"--{option.replace('_', '-')}", getattr(args, option), n)
+        value = parse_limits(f"--{option.replace('_', '-')}", getattr(args, option), getattr(robot, key))
         if value is not None:
             changes[key] = value
     return robot.with_limits(**changes) if changes else robot
@@ -106,8 +129,11 @@ def _add_problem_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--torque-scale", type=float, default=1.0, help="multiply the torque limits by F")
     p.add_argument("--coulomb", help="Coulomb friction F1,F2,… [N·m] (or one value for all joints)")
     p.add_argument("--viscous", help="viscous friction K1,K2,… [N·m·s/rad]")
-    p.add_argument("--vel-limit", help="joint velocity limits V1,V2,… [rad/s]")
-    p.add_argument("--acc-limit", help="joint acceleration limits A1,A2,… [rad/s²]")
+    p.add_argument(
+        "--vel-limit",
+        help="joint velocity limits V1,V2,… [rad/s] (inf: none), or xF to scale the robot's (URDF) limits",
+    )
+    p.add_argument("--acc-limit", help="joint acceleration limits A1,A2,… [rad/s²] (inf: none), or xF to scale them")
 
 
 def make_parser() -> argparse.ArgumentParser:

@@ -100,6 +100,10 @@ class SocpModel:
             cp.SOC(d + e[:-1] + e[1:], cp.vstack([2.0 * np.ones(N), d - e[:-1] - e[1:]]), axis=0),  # d(e+e') ≥ 1
             b[0] == problem.b_start,
             b[N] == problem.b_end,
+            # e_0, e_N fixed to √b_0, √b_N: with b_0 = 0 met only to the solver's tolerance ε, e_0 ≈ √ε would
+            # otherwise buy a start speed the profile does not have (T noise ~1e-7, CCP could not converge)
+            e[0] == problem.sd_start,
+            e[N] == problem.sd_end,
         ]
         finite_cap = np.isfinite(problem.b_upper)
         if finite_cap.any():
@@ -215,6 +219,7 @@ class SocpModel:
         t_solve += out0.seconds
         iters += out0.iterations
         out = out0
+        best_b, best_T = b_bar, np.inf
         for _ in range(ccp_max_iter):
             self._set_tangent(problem.b_hat(b_bar))
             b_bar, out = self._solve_once(method)
@@ -222,13 +227,26 @@ class SocpModel:
             iters += out.iterations
             inaccurate |= out.inaccurate
             history.append(Profile.from_b(problem.s, b_bar).duration)
-            if len(history) >= 2 and abs(history[-2] - history[-1]) <= ccp_tol * history[-1]:
-                break
+            if history[-1] < best_T:
+                best_b, best_T = b_bar, history[-1]
+            if len(history) >= 2:
+                change = history[-1] - history[-2]
+                if abs(change) <= ccp_tol * history[-1]:
+                    break
+                if change > 0:
+                    # in exact arithmetic T never rises (the previous iterate is feasible for the new
+                    # tangents); a rise is the solver's accuracy floor: stop and keep the best iterate
+                    notes.append(
+                        f"friction iterations stopped at the solver's accuracy: T rose by {change / history[-1]:.2g}·T"
+                        f" at iteration {len(history)}; the best iterate is returned"
+                    )
+                    log.info(notes[-1])
+                    break
         else:
             notes.append(f"friction iterations hit the cap ({ccp_max_iter}) before |ΔT| ≤ {ccp_tol:g}·T")
             log.warning(notes[-1])
         return (
-            Profile.from_b(problem.s, b_bar),
+            Profile.from_b(problem.s, best_b),
             "inaccurate" if inaccurate else "optimal",
             out.raw_status,
             iters,

@@ -325,10 +325,10 @@ def solve_toppra_lp(problem: Problem, solver: str | None = None, **options: obje
         ``reachable`` (bool, default True): also compute the reachable sets. The rest go to the solver.
     """
     reachable = bool(options.pop("reachable", True))
-    if problem.rows.has_sqrt:
-        raise InvalidInputError(
-            "viscous", problem.robot.viscous.tolist(), "toppra-lp does not handle viscous friction yet; use socp"
-        )
+    if problem.rows.has_sqrt:  # viscous friction: repeated linearised passes (toppra_friction.py)
+        from .toppra_friction import solve_toppra_friction
+
+        return solve_toppra_friction(problem, solver, reachable=reachable, **options)
     data = StageData.linear(problem)
     t0 = time.perf_counter()
     stage = make_stage_solver(solver, data, dict(options))

@@ -1,0 +1,305 @@
+"""Coulomb and viscous friction in both formulations (issue 5).
+
+References: torques recomputed by pinocchio RNEA plus the friction model from the returned (s, ṡ) alone;
+toppra 0.6.10's ``JointTorqueConstraint(fs_coef=…)`` (Collocation) for Coulomb friction in toppra's
+convention; the √ inequalities themselves for the linearised TOPP-RA rows.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import cvxtopp as ct
+from cvxtopp.formulations.toppra_friction import linearised_stage_data
+from cvxtopp.result import profile_duration
+
+from . import tolerances as tol
+
+FC = (1.0, 0.5)  # two-link Coulomb friction [N·m] (issue 5)
+KV = (2.0, 1.0)  # two-link viscous friction [N·m·s/rad]
+N_TWO_LINK = 100
+N_ARM6 = 60
+CCP_CAP = 30  # the cap the tests pass explicitly to both formulations
+METHODS = ("socp", "toppra-lp")
+
+
+# ---------------------------------------------------------------------------------------------------- helpers
+def solve(problem: ct.Problem, method: str) -> ct.Result:
+    options: dict[str, object] = {"ccp_max_iter": CCP_CAP} if problem.rows.has_sqrt else {}
+    if method == "toppra-lp":
+        options["reachable"] = False
+    return ct.solve(problem, method, **options)
+
+
+def recheck_torques(problem: ct.Problem, s: np.ndarray, sd: np.ndarray) -> float:
+    """Worst normalised torque excess at the constraint points, from (s, ṡ) alone.
+
+    a_k = (b_{k+1} − b_k)/(2Δ_k); q, q̇ = q′√b̂, q̈ = q′a + q″b̂ from the path; τ = pinocchio RNEA + K_v q̇
+    + f_c sign(q̇). Where q′_j is ~0 at the point or changes sign on the interval, both signs are checked.
+    """
+    robot, path = problem.robot, problem.path
+    b = sd**2
+    a = np.diff(b) / (2.0 * np.diff(s))
+    if problem.scheme == "collocation":
+        sp, bh = s[:-1], b[:-1]
+    else:
+        sp, bh = 0.5 * (s[:-1] + s[1:]), 0.5 * (b[:-1] + b[1:])
+    q, dq, ddq = path.q(sp), path.dq(sp), path.ddq(sp)
+    qd = dq * np.sqrt(bh)[:, None]
+    qdd = dq * a[:, None] + ddq * bh[:, None]
+    data = robot.model.createData()
+    tau = np.array([pin.rnea(robot.model, data, q[i], qd[i], qdd[i]) for i in range(sp.shape[0])])
+    tau += robot.viscous * qd
+    nodes = np.sign(path.dq(s))
+    sign = np.sign(dq)
+    ambiguous = (nodes[:-1] != nodes[1:]) | (nodes[:-1] != sign) | (np.abs(dq) < 1e-12)
+    worst = -np.inf
+    for trial in (1.0, -1.0):
+        t = tau + robot.coulomb * np.where(ambiguous, trial, sign)
+        excess = np.maximum(t - robot.torque_upper, robot.torque_lower - t) / robot.torque_scale
+        worst = max(worst, float(excess.max()))
+    return worst
+
+
+def toppra_path(path: ct.JointPath):  # noqa: ANN201 - a toppra AbstractGeometricPath
+    """Our JointPath as a toppra geometric path (``__call__(ss, order)``, ``dof``, ``path_interval``)."""
+    from toppra.interpolator import AbstractGeometricPath
+
+    class Wrapped(AbstractGeometricPath):
+        def __call__(self, path_positions, order=0):  # noqa: ANN001, ANN204
+            ss = np.asarray(path_positions, dtype=float)
+            out = np.asarray(path.evaluate(np.atleast_1d(ss), order), dtype=float)
+            return out[0] if ss.ndim == 0 else out
+
+        @property
+        def dof(self) -> int:
+            return path.dof
+
+        @property
+        def path_interval(self) -> np.ndarray:
+            return np.array([path.s_start, path.s_end])
+
+    return Wrapped()
+
+
+def toppra_duration(problem: ct.Problem, constraints: list, sd_start: float = 0.0, sd_end: float = 0.0) -> float:
+    """toppra (seidel) on our grid; T by the same formula Σ 2Δ/(√b_k + √b_{k+1}) on toppra's ṡ."""
+    import toppra.algorithm as algo
+
+    instance = algo.TOPPRA(constraints, toppra_path(problem.path), gridpoints=problem.s, solver_wrapper="seidel")
+    instance.compute_parameterization(sd_start, sd_end)
+    sd = instance.problem_data.sd_vec
+    assert sd is not None, f"toppra failed: {instance.problem_data.return_code}"
+    return profile_duration(problem.s, np.asarray(sd, dtype=float) ** 2)
+
+
+# ---------------------------------------------------------------------------------------------------- cases
+@pytest.fixture(scope="module")
+def two_link_cases(two_link, circle) -> dict:
+    """(scheme, friction) → (problem, {method: result}) on the seed's circle, solved lazily."""
+    cache: dict = {}
+
+    def get(scheme: str, friction: str) -> tuple[ct.Problem, dict[str, ct.Result]]:
+        key = (scheme, friction)
+        if key not in cache:
+            robot = two_link.with_limits(
+                coulomb=FC if friction != "none" else 0.0, viscous=KV if friction == "viscous" else 0.0
+            )
+            problem = ct.Problem(robot, circle, N_TWO_LINK, scheme=scheme)
+            cache[key] = (problem, {m: solve(problem, m) for m in METHODS})
+        return cache[key]
+
+    return get
+
+
+@pytest.fixture(scope="module")
+def arm6_cases(arm6) -> dict:
+    """seed → {friction: (problem, {method: result})}: arm6, small friction (1 %/2 % of τmax)."""
+    cache: dict = {}
+
+    def get(seed: int) -> dict:
+        if seed not in cache:
+            path = ct.JointPath.random_waypoints(6, n_waypoints=6, seed=seed)
+            out = {}
+            for friction in ("none", "coulomb", "viscous"):
+                robot = arm6.with_limits(
+                    coulomb=0.01 * arm6.torque_scale if friction != "none" else 0.0,
+                    viscous=0.02 * arm6.torque_scale if friction == "viscous" else 0.0,
+                )
+                problem = ct.Problem(robot, path, N_ARM6)
+                out[friction] = (problem, {m: solve(problem, m) for m in METHODS})
+            cache[seed] = out
+        return cache[seed]
+
+    return get
+
+
+# ---------------------------------------------------------------------------------------------------- tests
+@pytest.mark.parametrize("scheme", ["collocation", "midpoint"])
+@pytest.mark.parametrize("method", METHODS)
+def test_torques_recomputed_by_rnea_are_within_limits(two_link_cases, scheme: str, method: str) -> None:
+    problem, results = two_link_cases(scheme, "viscous")
+    result = results[method]
+    assert result.status == "optimal"
+    worst = recheck_torques(problem, result.s, result.sd)
+    assert worst <= tol.FRICTION_RECHECK_REL
+    # the limits do bind (the check could fail): some joint is within 1e-4 of its limit
+    assert worst >= -1e-4
+
+
+def test_recheck_detects_an_infeasible_profile(two_link_cases) -> None:
+    """The independent check fails on the frictionless optimum once friction is added."""
+    problem, _ = two_link_cases("collocation", "viscous")
+    _, frictionless = two_link_cases("collocation", "none")
+    fast = frictionless["socp"]
+    assert recheck_torques(problem, fast.s, fast.sd) > 1e-2
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_two_link_durations_are_monotone_in_friction(two_link_cases, method: str) -> None:
+    durations = [two_link_cases("collocation", f)[1][method].duration for f in ("none", "coulomb", "viscous")]
+    assert durations[0] <= durations[1] * (1 + tol.FRICTION_ORDER_REL)
+    assert durations[1] <= durations[2] * (1 + tol.FRICTION_ORDER_REL)
+    assert durations[2] > durations[0] * 1.01  # friction of this size costs > 1 %
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_arm6_durations_monotone_and_feasible(arm6_cases, seed: int) -> None:
+    cases = arm6_cases(seed)
+    for method in METHODS:
+        durations = [cases[f][1][method].duration for f in ("none", "coulomb", "viscous")]
+        assert durations[0] <= durations[1] * (1 + tol.FRICTION_ORDER_REL), method
+        assert durations[1] <= durations[2] * (1 + tol.FRICTION_ORDER_REL), method
+    problem, results = cases["viscous"]
+    for method in METHODS:
+        assert recheck_torques(problem, results[method].s, results[method].sd) <= tol.FRICTION_RECHECK_REL
+
+
+def _all_cases(two_link_cases, arm6_cases):  # noqa: ANN202
+    for scheme in ("collocation", "midpoint"):
+        yield f"two-link/{scheme}", two_link_cases(scheme, "viscous")
+    for friction in ("none", "coulomb"):
+        yield f"two-link/{friction}", two_link_cases("collocation", friction)
+    for seed in (1, 2):
+        for friction, case in arm6_cases(seed).items():
+            yield f"arm6/seed{seed}/{friction}", case
+
+
+def test_socp_never_exceeds_toppra_lp(two_link_cases, arm6_cases) -> None:
+    for name, (_, results) in _all_cases(two_link_cases, arm6_cases):
+        socp, ra = results["socp"].duration, results["toppra-lp"].duration
+        assert socp <= ra * (1 + tol.SOCP_LE_RA_REL), name
+
+
+def test_friction_iterations_converge_monotonically(two_link_cases, arm6_cases) -> None:
+    for name, (problem, results) in _all_cases(two_link_cases, arm6_cases):
+        if not problem.rows.has_sqrt:
+            assert all(r.friction_iterations == 0 for r in results.values()), name
+            continue
+        for method, result in results.items():
+            history = np.asarray(result.history)
+            assert 2 <= history.size <= CCP_CAP, (name, method)
+            assert not any("hit the cap" in note for note in result.notes), (name, method, result.notes)
+            # SOCP: T never rises beyond the solver's accuracy (each iterate is feasible for the next
+            # tangents). TOPP-RA: the same up to the last pass, which may stop the passes by rising a little,
+            # because the greedy pass is not an optimiser. The returned iterate is the best one.
+            rise = np.diff(history) / history[1:]
+            if method == "socp":
+                assert np.all(rise <= tol.CCP_MONOTONE_REL), (name, method, history)
+            else:
+                assert np.all(rise[:-1] <= tol.CCP_MONOTONE_REL), (name, method, history)
+                assert rise[-1] <= tol.RA_PASS_RISE_REL, (name, method, history)
+            assert result.duration == pytest.approx(history.min(), rel=1e-12)
+            # converged: the last change is within the CCP tolerance, or a rise (accuracy floor / greedy)
+            assert rise[-1] > 0 or abs(rise[-1]) <= 1e-9, (name, method, history)
+
+
+def test_coulomb_toppra_convention_matches_toppra(two_link, circle) -> None:
+    pytest.importorskip("toppra")
+    import toppra.constraint as constraint
+
+    robot = two_link.with_limits(coulomb=FC)
+    problem = ct.Problem(robot, circle, N_TWO_LINK, coulomb_convention="toppra")
+    data = robot.model.createData()
+
+    def inv_dyn(q, v, a):  # noqa: ANN001, ANN202
+        return pin.rnea(robot.model, data, q, v, a)
+
+    torque = constraint.JointTorqueConstraint(
+        inv_dyn,
+        np.stack([robot.torque_lower, robot.torque_upper], axis=1),
+        robot.coulomb,
+        discretization_scheme=constraint.DiscretizationType.Collocation,
+    )
+    reference = toppra_duration(problem, [torque])
+    ours = solve(problem, "toppra-lp").duration
+    assert ours == pytest.approx(reference, rel=tol.ORACLE_DURATION_REL)
+    socp = solve(problem, "socp").duration
+    assert socp <= ours * (1 + tol.SOCP_LE_RA_REL)
+    # the conservative convention only shrinks bands, so its (global) SOCP optimum is never faster. Not
+    # asserted for TOPP-RA: its greedy profile is not monotone in the limits (here it is 0.4 % *faster*).
+    conservative = ct.Problem(robot, circle, N_TWO_LINK)
+    assert np.any(conservative.rows.hi < problem.rows.hi - 1e-3)  # the conventions differ on this grid
+    assert solve(conservative, "socp").duration >= socp * (1 - tol.FRICTION_ORDER_REL)
+
+
+@pytest.mark.parametrize("scheme", ["collocation", "midpoint"])
+def test_linearised_rows_are_an_inner_approximation(two_link, circle, scheme: str) -> None:
+    """Random (u, x): wherever the linearised stage rows hold, the true rows with √b̂ hold too; and at
+    b̂ = b̄ the tangent and the chords through b̄ reproduce √b̄ exactly."""
+    problem = ct.Problem(two_link.with_limits(coulomb=FC, viscous=KV), circle, 20, scheme=scheme)
+    rows = problem.rows
+    rng = np.random.default_rng(5)
+    b_bar = rng.uniform(0.5, 12.0, problem.N)
+    data = linearised_stage_data(problem, b_bar)
+    _, w1 = problem.weights
+    du = 2.0 * problem.delta * w1
+    accepted = 0
+    for k in range(problem.N):
+        x = rng.uniform(0.0, 4.0 * b_bar[k], 4000)
+        u = rng.uniform(-30.0, 30.0, 4000)
+        lin = data.Au[k][None, :] * u[:, None] + data.Ax[k][None, :] * x[:, None]
+        ok = np.all((lin >= data.lo[k]) & (lin <= data.hi[k]), axis=1)
+        bh = x + du[k] * u
+        ok &= bh >= 0.0
+        true = rows.F[k] * u[:, None] + rows.G[k] * bh[:, None] + rows.H[k] * np.sqrt(np.maximum(bh, 0))[:, None]
+        excess = np.maximum(true - rows.hi[k], rows.lo[k] - true)
+        assert excess[ok].max(initial=-np.inf) <= tol.LINEARISATION_SOUND
+        accepted += int(ok.sum())
+    assert accepted > 1000  # the test sampled the linearised feasible sets, not only their outside
+
+    # exactness at b̄ (u = 0, x = b̄, so b̂ = b̄ in both schemes): the tangent row and the smallest chord
+    # reproduce G·b̄ + H·√b̄; the constant part of each √ model sits in the bound shift
+    n_sqrt = 2
+    n_lin = rows.F.shape[1] - n_sqrt
+    per_row = (data.Au.shape[1] - n_lin) // n_sqrt
+    for j in range(n_sqrt):
+        H = rows.H[:, j]
+        first = n_lin + j * per_row
+        tangent = data.Ax[:, first] * b_bar + (rows.hi[:, j] - data.hi[:, first])
+        truth = rows.G[:, j] * b_bar + H * np.sqrt(b_bar)
+        np.testing.assert_allclose(tangent, truth, rtol=0, atol=1e-12)
+        chords = slice(first + 1, first + per_row)
+        shift = np.where((H > 0)[:, None], rows.lo[:, [j]] - data.lo[:, chords], rows.hi[:, [j]] - data.hi[:, chords])
+        value = data.Ax[:, chords] * b_bar[:, None] + shift  # G·b̄ + H·ℓ_i(b̄)
+        nonzero = np.abs(H) > 1e-6  # where q′_j ≈ 0, H·ℓ is lost in rounding against G·b̄
+        ell = (value[nonzero] - (rows.G[nonzero, j] * b_bar[nonzero])[:, None]) / H[nonzero, None]
+        np.testing.assert_allclose(ell.min(axis=1), np.sqrt(b_bar[nonzero]), rtol=1e-12)
+
+
+def test_robot_from_urdf_reads_friction_tags() -> None:
+    from pathlib import Path
+
+    urdf = Path(__file__).parent / "data" / "two_link_friction.urdf"
+    robot = ct.Robot.from_urdf(urdf)
+    np.testing.assert_array_equal(robot.coulomb, [0.7, 0.2])
+    np.testing.assert_array_equal(robot.viscous, [0.3, 0.05])
+    np.testing.assert_array_equal(robot.velocity_limits, [5.0, 6.0])
+    np.testing.assert_array_equal(robot.torque_upper, [20.0, 10.0])
+    # friction_torque is f_c sign(q̇) + K_v q̇
+    np.testing.assert_allclose(robot.friction_torque(np.array([2.0, -1.0])), [0.7 + 0.6, -0.2 - 0.05])
+    override = ct.Robot.from_urdf(urdf, coulomb=0.0, viscous=[1.0, 2.0])
+    np.testing.assert_array_equal(override.coulomb, [0.0, 0.0])
+    np.testing.assert_array_equal(override.viscous, [1.0, 2.0])
