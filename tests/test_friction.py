@@ -303,3 +303,30 @@ def test_robot_from_urdf_reads_friction_tags() -> None:
     override = ct.Robot.from_urdf(urdf, coulomb=0.0, viscous=[1.0, 2.0])
     np.testing.assert_array_equal(override.coulomb, [0.0, 0.0])
     np.testing.assert_array_equal(override.viscous, [1.0, 2.0])
+
+
+def test_heavy_viscous_friction_first_tangents_are_lowered(two_link, circle, two_link_cases) -> None:
+    """K_v = (10, 5): the tangents at the Coulomb-only optimum leave no admissible profile; both methods lower
+    the linearisation point and still return a feasible, converged profile (SOCP ≤ RA)."""
+    problem = ct.Problem(two_link.with_limits(coulomb=FC, viscous=(10.0, 5.0)), circle, N_TWO_LINK)
+    results = {m: solve(problem, m) for m in METHODS}
+    for method, result in results.items():
+        assert any("÷4" in note for note in result.notes), (method, result.notes)
+        assert not any("hit the cap" in note for note in result.notes), (method, result.notes)
+        assert recheck_torques(problem, result.s, result.sd) <= tol.FRICTION_RECHECK_REL
+    assert results["socp"].duration <= results["toppra-lp"].duration * (1 + tol.SOCP_LE_RA_REL)
+    # heavier friction is slower than the issue's case
+    assert results["socp"].duration > two_link_cases("collocation", "viscous")[1]["socp"].duration
+
+
+def test_friction_passes_agree_across_stage_backends(two_link_cases) -> None:
+    """The friction passes depend only on the stage-solver interface: the ``exact`` backend, when it is
+    registered, gives the same profile as CVXPY/Clarabel."""
+    from cvxtopp.formulations.toppra_lp import STAGE_SOLVERS
+
+    if "exact" not in STAGE_SOLVERS:
+        pytest.skip("no 'exact' stage backend registered")
+    problem, results = two_link_cases("collocation", "viscous")
+    exact = ct.solve(problem, "toppra-lp", solver="exact", reachable=False, ccp_max_iter=CCP_CAP)
+    assert exact.duration == pytest.approx(results["toppra-lp"].duration, rel=tol.ORACLE_DURATION_REL)
+    assert recheck_torques(problem, exact.s, exact.sd) <= tol.FRICTION_RECHECK_REL

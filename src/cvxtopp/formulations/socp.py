@@ -15,6 +15,8 @@ optimum without viscous friction. Iterations stop when |ΔT| ≤ ``ccp_tol``·T 
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 import logging
 import time
 
@@ -23,7 +25,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..diagnose import infeasible_error
-from ..errors import SolverError
+from ..errors import InfeasibleError, SolverError
 from ..problem import Problem
 from ..result import Profile, Result, Timings
 from .base import CvxpySolve, check_outcome, register, resolve_solver
@@ -205,16 +207,9 @@ class SocpModel:
                 (),
             )
         # Start from the optimum without viscous friction, then iterate tangents.
-        start = Problem(
-            problem.robot.with_limits(viscous=np.zeros(problem.robot.dof)),
-            problem.path,
-            problem.s,
-            scheme=problem.scheme,
-            sd_start=problem.sd_start,
-            sd_end=problem.sd_end,
-            sd_max=problem.sd_max,
-            coulomb_convention=problem.coulomb_convention,
-        )
+        # (the same Problem with its √b̂ coefficients zeroed: no second pinocchio pass in a formulation)
+        start = copy.copy(problem)
+        object.__setattr__(start, "rows", dataclasses.replace(problem.rows, H=np.zeros_like(problem.rows.H)))
         b_bar, out0 = SocpModel(start, self.solver, solver_options=self._solve.options)._solve_once(method)
         t_solve += out0.seconds
         iters += out0.iterations
@@ -222,7 +217,20 @@ class SocpModel:
         best_b, best_T = b_bar, np.inf
         for _ in range(ccp_max_iter):
             self._set_tangent(problem.b_hat(b_bar))
-            b_bar, out = self._solve_once(method)
+            for lowered in range(5 if not history else 1):
+                try:
+                    b_bar, out = self._solve_once(method)
+                    break
+                except InfeasibleError:
+                    # Only the first tangents can be infeasible (later ones contain the previous iterate):
+                    # the Coulomb-only optimum can be so fast that its tangents (≥ √ by √b̄/2 at b = 0) leave
+                    # no slow profile. Lower the linearisation point, as toppra_friction does, then give up.
+                    if history or lowered == 4:
+                        raise
+                    b_bar = b_bar / 4.0
+                    notes.append("first friction tangents infeasible; linearisation point ÷4")
+                    log.info(notes[-1])
+                    self._set_tangent(problem.b_hat(b_bar))
             t_solve += out.seconds
             iters += out.iterations
             inaccurate |= out.inaccurate

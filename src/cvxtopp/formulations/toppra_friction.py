@@ -52,7 +52,7 @@ log = logging.getLogger(__name__)
 __all__ = ["FrictionPass", "linearised_stage_data", "solve_toppra_friction", "CHORD_RATIOS"]
 
 #: chord nodes of the convex-side interpolant, as multiples of the linearisation point c (plus 0, c, X).
-CHORD_RATIOS: tuple[float, ...] = (0.25, 0.5, 0.8, 0.95, 1.05, 1.25, 2.0, 4.0)
+CHORD_RATIOS: tuple[float, ...] = (0.25, 0.5, 0.9, 1.1, 2.0, 4.0)
 #: the chord rows' redundant side is derived on b̂ ∈ [0, min(X, REDUNDANT_RANGE·c)].
 REDUNDANT_RANGE = 64.0
 #: normalised row excess a pass may have and still count as feasible (grid_violation's limit).
@@ -238,7 +238,8 @@ def solve_toppra_friction(problem: Problem, solver: str | None = None, **options
                     joint=exc.joint,
                 ) from exc
             b_bar = b_bar / 4.0
-            notes.append(f"first friction pass infeasible at grid index {exc.index}; linearisation point ÷4")
+            where = f" (stage {exc.index})" if exc.index >= 0 else ""
+            notes.append(f"first friction pass: linearised controllable set empty{where}; linearisation point ÷4")
             log.info(notes[-1])
     passes_run = 0
     converged = False

@@ -1,0 +1,157 @@
+"""Smoothers: turn a bang–bang time law into one whose torques do not jump (seed §3.3).
+
+A smoother takes a :class:`~cvxtopp.result.Result` and returns a *new* Result on the same Problem, with
+``smoother`` set to its name, the original timings kept plus ``Timings.smoothing_s``, and every repair it made
+recorded in ``notes``. Smoothers are registered by name:
+
+* ``"none"``            — the result unchanged;
+* ``"bezier"``          — the seed's quadratic Bezier curve at each switch (:mod:`.bezier`);
+* ``"improved-bezier"`` — the seed's rational quadratic curve with weight K on p1 (eq. 22).
+
+The smoothed profile always satisfies the limits at the constraint points (``grid_violation`` ≤ 1e-6, or no
+worse than the input where the input itself was worse); a profile that does not is never returned.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import replace
+
+from ..errors import InfeasibleError, InvalidInputError
+from ..metrics import grid_violation
+from ..result import Result
+from .bezier import BezierOptions, RationalQuadraticBezier, Window, slope_weight, smooth_profile
+from .switches import Switch, SwitchRule, detect_switches
+
+__all__ = [
+    "smooth",
+    "available_smoothers",
+    "register_smoother",
+    "BezierOptions",
+    "RationalQuadraticBezier",
+    "Switch",
+    "SwitchRule",
+    "Window",
+    "detect_switches",
+    "slope_weight",
+]
+
+#: A smoother: (result, **options) -> Result.
+Smoother = Callable[..., Result]
+
+_SMOOTHERS: dict[str, tuple[Smoother, str]] = {}
+
+
+def register_smoother(name: str, description: str) -> Callable[[Smoother], Smoother]:
+    """Decorator: register a smoother under ``name``."""
+
+    def deco(fn: Smoother) -> Smoother:
+        _SMOOTHERS[name] = (fn, description)
+        return fn
+
+    return deco
+
+
+def available_smoothers() -> dict[str, str]:
+    """Registered smoother names → one-line descriptions."""
+    return {name: desc for name, (_, desc) in sorted(_SMOOTHERS.items())}
+
+
+def smooth(result: Result, method: str = "improved-bezier", **options: object) -> Result:
+    """Smooth ``result`` with the smoother registered as ``method``.
+
+    Parameters
+    ----------
+    result : Result
+        A solved time law (any formulation).
+    method : str
+        ``"none"``, ``"bezier"`` or ``"improved-bezier"`` (see :func:`available_smoothers`).
+    **options
+        Fields of :class:`~cvxtopp.smoothing.bezier.BezierOptions` (``mse_tolerance``, ``min_points``,
+        ``violation_tol``, ``rule``, ``local_resolve``).
+
+    Returns
+    -------
+    Result
+        A new Result; ``result`` itself for ``"none"``.
+
+    Raises
+    ------
+    InvalidInputError
+        Unknown smoother name (the message lists the valid ones) or unknown option.
+    InfeasibleError
+        The smoothed profile violates the limits (a bug guard; windows are checked one by one before this).
+    """
+    try:
+        fn = _SMOOTHERS[method][0]
+    except KeyError:
+        raise InvalidInputError(
+            "smoother", method, f"unknown smoother; valid: {', '.join(sorted(_SMOOTHERS))}"
+        ) from None
+    return fn(result, **options)
+
+
+@register_smoother("none", "no smoothing: the result unchanged")
+def _none(result: Result, **options: object) -> Result:
+    if options:
+        raise InvalidInputError("options", sorted(options), "the 'none' smoother takes no options")
+    return result
+
+
+def _bezier_options(options: dict[str, object]) -> BezierOptions:
+    valid = set(BezierOptions.__dataclass_fields__)
+    unknown = sorted(set(options) - valid)
+    if unknown:
+        raise InvalidInputError("options", unknown, f"unknown smoothing option; valid: {', '.join(sorted(valid))}")
+    return BezierOptions(**options)  # type: ignore[arg-type]
+
+
+def _run_bezier(result: Result, name: str, improved: bool, options: dict[str, object]) -> Result:
+    opts = _bezier_options(options)
+    problem = result.problem
+    t0 = time.perf_counter()
+    before = grid_violation(problem, result.profile)
+    profile, windows, notes = smooth_profile(problem, result.profile, improved=improved, options=opts)
+    after = grid_violation(problem, profile)
+    elapsed = time.perf_counter() - t0
+    if after > max(opts.violation_tol, before):
+        raise InfeasibleError(
+            f"{name}: the smoothed profile violates the limits by {after:.3g} (input {before:.3g}); not returned"
+        )
+    smoothed = sum(1 for w in windows if w.curve is not None)
+    resolved = sum(1 for w in windows if w.resolved is not None)
+    summary = f"{name}: {len(windows)} switch(es) found, {smoothed} smoothed by the curve"
+    if resolved:
+        summary += f", {resolved} re-solved locally"
+    kept = len(windows) - smoothed - resolved
+    if kept:
+        summary += f", {kept} kept as they were"
+    all_notes = (*result.notes, *((summary,) if windows else ()), *notes)
+    settings = dict(result.settings)
+    settings["smoothing"] = {
+        "mse_tolerance": opts.mse_tolerance,
+        "min_points": opts.min_points,
+        "violation_tol": opts.violation_tol,
+        "local_resolve": opts.local_resolve,
+        "switch_threshold": opts.rule.threshold,
+    }
+    return result.with_profile(
+        profile,
+        smoother=name,
+        timings=replace(result.timings, smoothing_s=result.timings.smoothing_s + elapsed),
+        notes=all_notes,
+        settings=settings,
+    )
+
+
+@register_smoother("bezier", "seed §3.3: quadratic Bezier curve in (s, ṡ) at each switch of s̈, checked and repaired")
+def _bezier(result: Result, **options: object) -> Result:
+    return _run_bezier(result, "bezier", False, options)
+
+
+@register_smoother(
+    "improved-bezier", "seed §3.3: rational quadratic Bezier with weight K on p1 (eq. 22), checked and repaired"
+)
+def _improved_bezier(result: Result, **options: object) -> Result:
+    return _run_bezier(result, "improved-bezier", True, options)

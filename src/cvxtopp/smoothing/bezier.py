@@ -1,0 +1,660 @@
+"""The seed's Bezier smoothers, ``"bezier"`` and ``"improved-bezier"`` (seed §3.3, eq. 21–23).
+
+Around each switch of s̈ (:mod:`cvxtopp.smoothing.switches`) the profile is replaced, in the (s, ṡ) phase
+plane, by a quadratic Bezier curve p0 → p1 → p2:
+
+1. **Side lines.** On each side of the switch a least-squares line ṡ ≈ k·s + c is fitted to the grid points
+   nearest the switch (the switch node itself included). The number of points follows the MSE criterion of
+   eq. 23, with this rule: *grow the side one point at a time, away from the switch, while the root mean
+   square residual of the fitted line stays ≤ ``mse_tolerance`` · (max ṡ − min ṡ)*, starting from
+   ``min_points`` and never crossing half the gap to the neighbouring switch or the path end. Because the
+   threshold is relative to the profile's own ṡ range and the line fits a piece of the curve, the window
+   has the same extent in s for any grid size N.
+2. **Shift.** Each line is moved down by its most negative residual, so it passes through its lowest point
+   and lies under every fitted point of the profile.
+3. **Control points.** p1 is the intersection of the two lines; p0 and p2 are the profile points at the far
+   ends of the two fitted sides (the window ends). When the lines do not cross strictly inside the window
+   (near-parallel sides, as at a short spike or notch), p1 is put at the switch abscissa on the lower of the
+   two lines.
+4. **Curve.** ``"bezier"`` is the plain quadratic curve (eq. 21, n = 2). ``"improved-bezier"`` is the
+   rational quadratic curve with weight K = max(|k1|, |k2|)/√(k1² + k2²) on p1 and weight 1 on p0, p2
+   (eq. 22); K ∈ [1/√2, 1] and K = 1 gives the plain curve. x(t) is monotone when p0.x < p1.x < p2.x.
+5. **Resampling.** For each grid node s_k strictly inside the window, x(t) = s_k is solved for t (one root
+   of a quadratic in [0, 1]); ṡ_k = y(t), b_k = ṡ_k², and a follows from b_{k+1} = b_k + 2 a_k Δ_k.
+
+**Safety (repair rule).** After each window, the limit rows at the window's constraint points and the
+velocity cap at its grid points are evaluated (:meth:`ConstraintRows.violation`, ``problem.b_upper``). A
+window is accepted when its worst normalised violation is ≤ max(``violation_tol``, the original profile's
+own worst violation on that window). Otherwise these candidates are tried, in order, until one passes:
+
+a. the same window with p1 lowered towards the chord p0–p2 by 1/4, 1/2 and 1 of its height above it (at 1
+   the curve is the chord itself);
+b. the window shrunk (each side's point count halved) with a. again, while each side keeps ≥
+   ``min_points`` points;
+c. the original profile on that window (the switch is left unsmoothed).
+
+Every repair is recorded in the Result's ``notes``. The smoothed profile is checked once more as a whole;
+a violation there raises :class:`~cvxtopp.errors.InfeasibleError` — a violating profile is never returned.
+
+References: the seed paper, "Smooth and Time-optimal Improved-Bezier Trajectory Planning Based on Dynamics
+for Industrial Robots" (§3.3, eq. 21–23); G. Farin, *Curves and Surfaces for CAGD*, ch. on rational
+quadratic conics (weights, end tangents).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InvalidInputError
+from ..problem import Problem
+from ..result import Profile
+from .switches import Switch, SwitchRule, detect_switches
+
+log = logging.getLogger(__name__)
+
+__all__ = [
+    "BezierOptions",
+    "RationalQuadraticBezier",
+    "SideFit",
+    "Window",
+    "slope_weight",
+    "fit_side",
+    "smooth_profile",
+]
+
+#: Multiples of p1's depth below the profile by which a violating window's p1 is lowered (repair a).
+LOWER_STEPS = (0.5, 1.0, 2.0)
+#: Candidate window ends tried per side, spread evenly over the fitted side.
+END_CANDIDATES = 16
+
+
+def slope_weight(k1: float, k2: float) -> float:
+    """The seed's weight K = max(|k1|, |k2|)/√(k1² + k2²) on p1 (eq. 22), in [1/√2, 1].
+
+    Parameters
+    ----------
+    k1, k2 : float
+        Slopes dṡ/ds of the left and right side lines [1/s].
+    """
+    norm = math.hypot(k1, k2)
+    if norm == 0.0:
+        return 1.0
+    return max(abs(k1), abs(k2)) / norm
+
+
+@dataclass(frozen=True)
+class RationalQuadraticBezier:
+    """B(t) = [(1−t)² p0 + 2w t(1−t) p1 + t² p2] / [(1−t)² + 2w t(1−t) + t²], t ∈ [0, 1].
+
+    Points are (s, ṡ) pairs [path units, path units/s]; w = 1 is the plain quadratic Bezier (eq. 21).
+    B(0) = p0, B(1) = p2, B′(0) = 2w(p1 − p0), B′(1) = 2w(p2 − p1).
+    """
+
+    p0: tuple[float, float]
+    p1: tuple[float, float]
+    p2: tuple[float, float]
+    weight: float = 1.0
+
+    def __post_init__(self) -> None:
+        pts = np.array([self.p0, self.p1, self.p2], dtype=float)
+        if pts.shape != (3, 2) or not np.isfinite(pts).all():
+            raise InvalidInputError("control points", pts.tolist(), "need three finite (x, y) points")
+        if not (math.isfinite(self.weight) and self.weight > 0):
+            raise InvalidInputError("weight", self.weight, "must be finite and > 0")
+        object.__setattr__(self, "p0", (float(pts[0, 0]), float(pts[0, 1])))
+        object.__setattr__(self, "p1", (float(pts[1, 0]), float(pts[1, 1])))
+        object.__setattr__(self, "p2", (float(pts[2, 0]), float(pts[2, 1])))
+
+    @property
+    def control(self) -> np.ndarray:
+        """Control points, shape (3, 2)."""
+        return np.array([self.p0, self.p1, self.p2])
+
+    @property
+    def x_monotone(self) -> bool:
+        """True when p0.x < p1.x < p2.x, which makes x(t) strictly increasing."""
+        return self.p0[0] < self.p1[0] < self.p2[0]
+
+    def _parts(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        w = self.weight
+        u = 1.0 - t
+        basis = np.stack([u * u, 2.0 * w * t * u, t * t], axis=-1)  # (..., 3)
+        dbasis = np.stack([-2.0 * u, 2.0 * w * (1.0 - 2.0 * t), 2.0 * t], axis=-1)
+        return basis, dbasis, basis.sum(axis=-1), dbasis.sum(axis=-1)
+
+    def point(self, t: np.ndarray | float) -> np.ndarray:
+        """B(t), shape (..., 2) for t of shape (...)."""
+        t = np.asarray(t, dtype=float)
+        basis, _, den, _ = self._parts(t)
+        return (basis @ self.control) / den[..., None]
+
+    def derivative(self, t: np.ndarray | float) -> np.ndarray:
+        """dB/dt, shape (..., 2): (N′D − N D′)/D² with N, D the numerator and denominator."""
+        t = np.asarray(t, dtype=float)
+        basis, dbasis, den, dden = self._parts(t)
+        num = basis @ self.control
+        dnum = dbasis @ self.control
+        return (dnum * den[..., None] - num * dden[..., None]) / (den**2)[..., None]
+
+    def parameter_at(self, x: np.ndarray | float) -> np.ndarray:
+        """The t ∈ [0, 1] with x(t) = x, for p0.x ≤ x ≤ p2.x; shape of ``x``.
+
+        x(t) = x ⇔ (1−t)²A0 + 2t(1−t)A1 + t²A2 = 0 with A0 = x0 − x ≤ 0, A1 = w(x1 − x), A2 = x2 − x ≥ 0, a
+        quadratic with exactly one root in [0, 1] (it changes sign there).
+        """
+        if not self.x_monotone:
+            raise InvalidInputError("control points", self.control.tolist(), "need p0.x < p1.x < p2.x")
+        x = np.asarray(x, dtype=float)
+        x0, x1, x2 = self.p0[0], self.p1[0], self.p2[0]
+        a0 = x0 - x
+        a1 = self.weight * (x1 - x)
+        a2 = x2 - x
+        qa = a0 - 2.0 * a1 + a2
+        qb = 2.0 * (a1 - a0)
+        qc = a0
+        disc = np.sqrt(np.maximum(qb * qb - 4.0 * qa * qc, 0.0))
+        # stable roots: q = −(b + sign(b)·√disc)/2, roots q/a and c/q
+        sgn = np.where(qb >= 0.0, 1.0, -1.0)
+        q = -0.5 * (qb + sgn * disc)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r1 = np.where(np.abs(qa) > 1e-300, q / qa, np.inf)
+            r2 = np.where(np.abs(q) > 1e-300, qc / q, np.inf)
+        ok1 = (r1 >= -1e-12) & (r1 <= 1.0 + 1e-12)
+        t = np.where(ok1, r1, r2)
+        # x = x0 or x = x2 exactly: the roots are 0 / 1
+        t = np.where(a0 == 0.0, 0.0, np.where(a2 == 0.0, 1.0, t))
+        return np.clip(t, 0.0, 1.0)
+
+    def y_at(self, x: np.ndarray | float) -> np.ndarray:
+        """y on the curve at abscissa x (p0.x ≤ x ≤ p2.x), shape of ``x``."""
+        return self.point(self.parameter_at(x))[..., 1]
+
+
+@dataclass(frozen=True)
+class SideFit:
+    """The least-squares line on one side of a switch, after the downward shift.
+
+    Attributes
+    ----------
+    nodes : tuple of int
+        (first, last) grid nodes fitted, first ≤ last.
+    points : int
+        Number of points fitted.
+    slope : float
+        k [1/s] (dṡ/ds).
+    intercept : float
+        c after the shift: the line is ṡ = k·s + c [path units/s].
+    rmse : float
+        Root mean square residual of the unshifted fit [path units/s].
+    shift : float
+        How far the line was moved down (≥ 0) [path units/s].
+    """
+
+    nodes: tuple[int, int]
+    points: int
+    slope: float
+    intercept: float
+    rmse: float
+    shift: float
+
+    def at(self, x: float) -> float:
+        """ṡ on the (shifted) line at s = x."""
+        return self.slope * x + self.intercept
+
+
+def _line_fits(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Least-squares lines through the first n points for every n = 1…len(x).
+
+    Returns (slope, intercept, rmse), each of shape (len(x),); entries for n < 2 are nan. x and y are
+    centred on their first point for accuracy.
+    """
+    x0, y0 = x[0], y[0]
+    xc, yc = x - x0, y - y0
+    n = np.arange(1, x.shape[0] + 1, dtype=float)
+    sx, sy = np.cumsum(xc), np.cumsum(yc)
+    sxx, sxy, syy = np.cumsum(xc * xc), np.cumsum(xc * yc), np.cumsum(yc * yc)
+    den = n * sxx - sx * sx
+    with np.errstate(divide="ignore", invalid="ignore"):
+        k = (n * sxy - sx * sy) / den
+        c = (sy - k * sx) / n
+        sse = syy - c * sy - k * sxy
+        rmse = np.sqrt(np.maximum(sse, 0.0) / n)
+    k[:1] = np.nan
+    return k, c + y0 - k * x0, rmse
+
+
+def fit_side(
+    s: np.ndarray, sd: np.ndarray, start: int, step: int, limit: int, *, tolerance: float, min_points: int
+) -> SideFit | None:
+    """Fit one side of a switch by the MSE rule (module docstring, step 1) and shift the line down.
+
+    Parameters
+    ----------
+    s, sd : ndarray, shape (N+1,)
+        Grid and ṡ of the profile.
+    start : int
+        The switch node the side starts from (included).
+    step : {-1, +1}
+        Direction away from the switch.
+    limit : int
+        The farthest node the side may reach (included).
+    tolerance : float
+        Largest admissible RMS residual [path units/s].
+    min_points : int
+        Points used even when their RMS residual exceeds ``tolerance``.
+
+    Returns
+    -------
+    SideFit or None
+        None when fewer than 2 points are available.
+    """
+    idx = np.arange(start, limit + step, step)
+    if idx.size < 2:
+        return None
+    x, y = s[idx], sd[idx]
+    k, c, rmse = _line_fits(x, y)
+    n_min = min(max(min_points, 2), idx.size)
+    over = np.flatnonzero(rmse[n_min - 1 :] > tolerance)
+    n = n_min + (int(over[0]) - 1 if over.size else idx.size - n_min)
+    n = max(n, n_min)
+    sel = slice(0, n)
+    slope, intercept = float(k[n - 1]), float(c[n - 1])
+    resid = y[sel] - (slope * x[sel] + intercept)
+    shift = float(max(-resid.min(), 0.0))
+    lo, hi = sorted((int(idx[0]), int(idx[n - 1])))
+    return SideFit(
+        nodes=(lo, hi),
+        points=n,
+        slope=slope,
+        intercept=intercept - shift,
+        rmse=float(rmse[n - 1]),
+        shift=shift,
+    )
+
+
+@dataclass(frozen=True)
+class BezierOptions:
+    """Settings of the Bezier smoothers.
+
+    Attributes
+    ----------
+    mse_tolerance : float
+        RMS residual allowed for a side line, as a fraction of the profile's ṡ range (dimensionless).
+    min_points : int
+        Fewest points on a side [grid nodes].
+    violation_tol : float
+        Normalised limit excess a window may add (DESIGN §2: 1e-6).
+    rule : SwitchRule
+        Switch detection parameters.
+    local_resolve : bool
+        Allow repair c (re-solve a window that no Bezier candidate could make admissible by the smooth-SOCP
+        on that window); without it such a window keeps the original profile.
+    """
+
+    mse_tolerance: float = 2e-3
+    min_points: int = 4
+    violation_tol: float = 1e-6
+    rule: SwitchRule = field(default_factory=SwitchRule)
+    local_resolve: bool = True
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.mse_tolerance) and self.mse_tolerance > 0):
+            raise InvalidInputError("mse_tolerance", self.mse_tolerance, "must be finite and > 0")
+        if self.min_points < 2:
+            raise InvalidInputError("min_points", self.min_points, "need at least 2 points per side")
+        if not (math.isfinite(self.violation_tol) and self.violation_tol >= 0):
+            raise InvalidInputError("violation_tol", self.violation_tol, "must be finite and >= 0")
+
+
+@dataclass(frozen=True)
+class Window:
+    """One smoothed (or kept) switch.
+
+    Attributes
+    ----------
+    switch : Switch
+    nodes : tuple of int
+        (i0, i2): grid nodes of p0 and p2; the profile changed strictly between them.
+    left, right : SideFit
+        The side lines.
+    curve : RationalQuadraticBezier or None
+        The curve used; None when the original profile was kept.
+    repair : str
+        ``""`` when the first candidate passed, else what was done.
+    violation : float
+        Worst normalised limit excess on the window after smoothing.
+    jump : float
+        Largest torque jump on the window after smoothing (nan when kept).
+    resolved : ndarray or None
+        b on nodes i0…i2 when the window was re-solved locally (repair c), else None.
+    """
+
+    switch: Switch
+    nodes: tuple[int, int]
+    left: SideFit | None
+    right: SideFit | None
+    curve: RationalQuadraticBezier | None
+    repair: str
+    violation: float
+    jump: float
+    resolved: np.ndarray | None = None
+
+
+def _torque_gain(problem: Problem) -> np.ndarray:
+    """max_j |m_j(s_k)|/τmax_j at the grid nodes, shape (N+1,) [s²/path unit²]: torque jump per unit Δa."""
+    return (np.abs(problem.nodes.m) / problem.robot.torque_scale).max(axis=1)
+
+
+def _window_violation(problem: Problem, b: np.ndarray, i0: int, i2: int) -> float:
+    """Worst normalised excess of the rows at constraint points i0…i2−1 and of b ≤ b_upper at nodes i0…i2."""
+    s = problem.s[i0 : i2 + 1]
+    bw = b[i0 : i2 + 1]
+    a = np.diff(bw) / (2.0 * np.diff(s))
+    w0, w1 = problem.weights
+    b_hat = w0 * bw[:-1] + w1 * bw[1:]
+    rows = problem.rows
+    value = rows.F[i0:i2] * a[:, None] + rows.G[i0:i2] * b_hat[:, None] + rows.H[i0:i2] * np.sqrt(b_hat)[:, None]
+    excess = np.maximum(value - rows.hi[i0:i2], rows.lo[i0:i2] - value)
+    worst = float(np.maximum(excess, 0.0).max(initial=0.0))
+    cap = problem.b_upper[i0 : i2 + 1]
+    finite = np.isfinite(cap) & (cap > 0)
+    if finite.any():
+        worst = max(worst, float(np.maximum(np.sqrt(bw[finite] / cap[finite]) - 1.0, 0.0).max(initial=0.0)))
+    return worst
+
+
+def _window_jump(gain: np.ndarray, s: np.ndarray, b: np.ndarray, i0: int, i2: int) -> float:
+    """Largest torque jump gain_k·|a_k − a_{k−1}| over the interior nodes k of [i0, i2] (junctions included)."""
+    lo, hi = max(i0 - 1, 0), min(i2 + 1, s.shape[0] - 1)
+    a = np.diff(b[lo : hi + 1]) / (2.0 * np.diff(s[lo : hi + 1]))
+    k = np.arange(lo + 1, hi)
+    return float((gain[k] * np.abs(np.diff(a))).max(initial=0.0))
+
+
+def _intersection(sw: Switch, left: SideFit, right: SideFit, s: np.ndarray) -> tuple[tuple[float, float], bool]:
+    """p1 and whether it is the lines' true intersection (strictly inside the fitted span)."""
+    x_lo, x_hi = float(s[left.nodes[0]]), float(s[right.nodes[1]])
+    margin = 1e-9 * max(1.0, x_hi - x_lo)
+    dk = left.slope - right.slope
+    if dk != 0.0:
+        x1 = (right.intercept - left.intercept) / dk
+        if x_lo + margin < x1 < x_hi - margin:
+            return (x1, left.at(x1)), True
+    x1 = min(max(sw.s, x_lo + margin), x_hi - margin)
+    return (x1, min(left.at(x1), right.at(x1))), False
+
+
+def _spread(nodes: np.ndarray, count: int) -> np.ndarray:
+    """At most ``count`` nodes spread evenly over ``nodes`` (both ends kept)."""
+    if nodes.size <= count:
+        return nodes
+    return np.unique(nodes[np.round(np.linspace(0, nodes.size - 1, count)).astype(int)])
+
+
+def _apply(s: np.ndarray, b: np.ndarray, curve: RationalQuadraticBezier, i0: int, i2: int) -> np.ndarray:
+    """b with the curve resampled at the grid nodes strictly between i0 and i2."""
+    out = b.copy()
+    inner = np.arange(i0 + 1, i2)
+    if inner.size:
+        y = curve.y_at(s[inner])
+        out[inner] = np.maximum(y, 0.0) ** 2
+    return out
+
+
+@dataclass(frozen=True)
+class _Candidate:
+    i0: int
+    i2: int
+    curve: RationalQuadraticBezier
+    violation: float
+    jump: float
+    resolved: np.ndarray | None = None
+
+
+def _best_window(
+    problem: Problem,
+    gain: np.ndarray,
+    b: np.ndarray,
+    p1: tuple[float, float],
+    weight: float,
+    left: SideFit,
+    right: SideFit,
+    opts: BezierOptions,
+) -> _Candidate | None:
+    """The admissible window (i0, i2) on the fitted sides with the smallest largest torque jump.
+
+    Candidates: up to ``END_CANDIDATES`` nodes per side, spread over the fitted side (left: s_i < p1.x,
+    right: s_i > p1.x). Ties (jumps equal to 1e-3) go to the narrower window (smaller duration penalty).
+    """
+    s = problem.s
+    sd = np.sqrt(b)
+    N = s.shape[0] - 1
+    x1 = p1[0]
+    li = np.arange(left.nodes[0], left.nodes[1] + 1)
+    li = li[(s[li] < x1) & (li >= 1)]
+    ri = np.arange(right.nodes[0], right.nodes[1] + 1)
+    ri = ri[(s[ri] > x1) & (ri <= N - 1)]
+    best: _Candidate | None = None
+    best_key: tuple[float, int] | None = None
+    for i0 in _spread(li, END_CANDIDATES):
+        for i2 in _spread(ri, END_CANDIDATES):
+            i0_, i2_ = int(i0), int(i2)
+            curve = RationalQuadraticBezier((s[i0_], sd[i0_]), p1, (s[i2_], sd[i2_]), weight)
+            trial = _apply(s, b, curve, i0_, i2_)
+            allowed = max(opts.violation_tol, _window_violation(problem, b, i0_, i2_))
+            viol = _window_violation(problem, trial, i0_, i2_)
+            if viol > allowed:
+                continue
+            jump = _window_jump(gain, s, trial, i0_, i2_)
+            key = (round(jump, 3), i2_ - i0_)
+            if best_key is None or key < best_key:
+                best, best_key = _Candidate(i0_, i2_, curve, viol, jump), key
+    return best
+
+
+def smooth_profile(
+    problem: Problem, profile: Profile, *, improved: bool, options: BezierOptions | None = None
+) -> tuple[Profile, tuple[Window, ...], tuple[str, ...]]:
+    """Smooth every switch of ``profile`` (module docstring) and return (profile, windows, notes).
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem the profile solves (its rows are the safety check).
+    profile : Profile
+    improved : bool
+        True: weight K of eq. 22 on p1 (``"improved-bezier"``); False: weight 1 (``"bezier"``).
+    options : BezierOptions, optional
+
+    Returns
+    -------
+    profile : Profile
+        The smoothed profile (the input itself when no switch was found).
+    windows : tuple of Window
+        One per switch, in order of s.
+    notes : tuple of str
+        What was done where it was not the plain construction (repairs, kept windows, no switch).
+    """
+    opts = options or BezierOptions()
+    s = profile.s
+    b = profile.b.copy()
+    name = "improved-bezier" if improved else "bezier"
+    switches = detect_switches(profile, opts.rule)
+    if not switches:
+        return profile, (), (f"{name}: no switch of s̈ found; profile unchanged",)
+    tolerance = opts.mse_tolerance * max(float(np.ptp(np.sqrt(b))), 1e-300)
+    gain = _torque_gain(problem)
+    notes: list[str] = []
+    windows: list[Window] = []
+    N = s.shape[0] - 1
+    for j, sw in enumerate(switches):
+        lo_lim = 0 if j == 0 else (switches[j - 1].last + sw.first + 1) // 2
+        hi_lim = N if j == len(switches) - 1 else (sw.last + switches[j + 1].first) // 2
+        sd = np.sqrt(b)
+        left = fit_side(s, sd, sw.first, -1, lo_lim, tolerance=tolerance, min_points=opts.min_points)
+        right = fit_side(s, sd, sw.last, +1, hi_lim, tolerance=tolerance, min_points=opts.min_points)
+        where = f"switch at s={sw.s:.4g} ({sw.kind})"
+        if left is None or right is None:
+            notes.append(f"{name}: {where}: fewer than 2 points on one side; original kept there")
+            windows.append(Window(sw, (sw.first, sw.last), left, right, None, "kept: no side points", 0.0, np.nan))
+            continue
+        window = _smooth_one(problem, gain, b, sw, left, right, improved, opts, windows)
+        windows.append(window)
+        if window.curve is not None:
+            b = _apply(s, b, window.curve, *window.nodes)
+        elif window.resolved is not None:
+            b[window.nodes[0] : window.nodes[1] + 1] = window.resolved
+        if window.repair:
+            notes.append(f"{name}: {where}: {window.repair}")
+            log.info(notes[-1])
+    return Profile.from_b(s, b), tuple(windows), tuple(notes)
+
+
+def _smooth_one(
+    problem: Problem,
+    gain: np.ndarray,
+    b: np.ndarray,
+    sw: Switch,
+    left: SideFit,
+    right: SideFit,
+    improved: bool,
+    opts: BezierOptions,
+    previous: Sequence[Window] = (),
+) -> Window:
+    """Try the candidates of the repair rule in order; return the first admissible one."""
+    s = problem.s
+    sd = np.sqrt(b)
+    shrunk = False
+    full, full_left, full_right = (left.nodes[0], right.nodes[1]), left, right
+    base = _window_violation(problem, b, *full)
+    while True:
+        p1, crossed = _intersection(sw, left, right, s)
+        depth = max(float(np.interp(p1[0], s, sd)) - p1[1], 0.0)
+        weight = slope_weight(left.slope, right.slope) if improved else 1.0
+        for frac in (0.0, *LOWER_STEPS):
+            q1 = (p1[0], p1[1] - frac * depth)
+            found = _best_window(problem, gain, b, q1, weight, left, right, opts)
+            if found is None:
+                continue
+            parts = []
+            if not crossed:
+                parts.append("side lines do not cross inside the window; p1 on the lower line at the switch")
+            if shrunk:
+                parts.append(f"window shrunk to {left.points}+{right.points} side points")
+            if frac:
+                parts.append(f"p1 lowered by {frac:g}x its depth below the profile")
+            return Window(
+                sw, (found.i0, found.i2), left, right, found.curve, "; ".join(parts), found.violation, found.jump
+            )
+        n_left, n_right = left.points // 2, right.points // 2
+        if min(n_left, n_right) < opts.min_points:
+            break
+        shrunk = True
+        left = _refit(s, sd, n_left, sw.first, -1)
+        right = _refit(s, sd, n_right, sw.last, +1)
+    if opts.local_resolve:
+        N = s.shape[0] - 1
+        centre, half = 0.5 * (full[0] + full[1]), 0.5 * (full[1] - full[0])
+        for grow in LOCAL_GROWTH:
+            i0 = int(max(0, np.floor(centre - grow * half)))
+            i2 = int(min(N, np.ceil(centre + grow * half)))
+            absorbed = [w for w in previous if w.nodes[1] > i0]
+            if absorbed:  # never start inside an earlier window: take it in whole
+                i0 = min(i0, *(w.nodes[0] for w in absorbed))
+            allowed = max(opts.violation_tol, _window_violation(problem, b, i0, i2))
+            for delta in LOCAL_JUMPS:
+                trial = _local_resolve(problem, b, i0, i2, delta)
+                if trial is None:
+                    continue
+                viol = _window_violation(problem, trial, i0, i2)
+                if viol > allowed:
+                    continue
+                return Window(
+                    sw,
+                    (i0, i2),
+                    full_left,
+                    full_right,
+                    None,
+                    f"no Bezier window met the limits; nodes {i0}-{i2} (window x{grow:g}"
+                    + (f", taking in the window at s={absorbed[0].switch.s:.4g}" if absorbed else "")
+                    + f") re-solved locally by smooth-SOCP with δ={delta:g}",
+                    viol,
+                    _window_jump(gain, s, trial, i0, i2),
+                    trial[i0 : i2 + 1].copy(),
+                )
+    return Window(
+        sw,
+        (sw.first, sw.last),
+        left,
+        right,
+        None,
+        f"every candidate window violated the limits (worst before smoothing {base:.2g}); original kept there",
+        0.0,
+        np.nan,
+    )
+
+
+def _refit(s: np.ndarray, sd: np.ndarray, n: int, start: int, step: int) -> SideFit:
+    """The side line refitted on its first ``n`` points from the switch (used when shrinking)."""
+    fit = fit_side(s, sd, start, step, start + step * (n - 1), tolerance=np.inf, min_points=n)
+    assert fit is not None
+    return fit
+
+
+#: Torque-jump bounds δ tried, in order, by the local re-solve repair (fractions of τmax).
+LOCAL_JUMPS = (0.05, 0.1)
+#: Growth factors of the window (about its centre) tried by the local re-solve repair.
+LOCAL_GROWTH = (1.0, 2.0, 4.0)
+
+
+def _local_resolve(problem: Problem, b: np.ndarray, i0: int, i2: int, delta: float) -> np.ndarray | None:
+    """b with nodes i0+1…i2−1 re-solved by the smooth-SOCP on the window (repair c), or None if infeasible.
+
+    The sub-problem spans nodes i0−1…i2+1 (clipped to the grid); b is fixed at i0−1, i0, i2, i2+1, so s̈ outside
+    the window and on its first/last interval's neighbours is unchanged, and the jump rows of
+    :class:`~cvxtopp.formulations.socp.SocpModel` (``max_jump=δ``) bound the torque jump at every node
+    i0…i2, the two junctions included. It minimises the window's duration; it is only used without viscous
+    friction (no convex–concave iterations here).
+    """
+    import cvxpy as cp
+
+    from ..formulations.socp import SocpModel
+
+    N = problem.N
+    lo, hi = max(i0 - 1, 0), min(i2 + 1, N)
+    if hi - lo < 3 or problem.rows.has_sqrt:
+        return None
+    sd = np.sqrt(b)
+    sub = Problem(
+        problem.robot,
+        problem.path,
+        problem.s[lo : hi + 1],
+        scheme=problem.scheme,
+        sd_start=float(sd[lo]),
+        sd_end=float(sd[hi]),
+        sd_max=problem.sd_max,
+        coulomb_convention=problem.coulomb_convention,
+    )
+    model = SocpModel(sub, "CLARABEL", max_jump=delta)
+    if model.cvx is None:
+        return None
+    cons = list(model.cvx.constraints)
+    if lo < i0:
+        cons.append(model.b[i0 - lo] == b[i0])
+    if hi > i2:
+        cons.append(model.b[i2 - lo] == b[i2])
+    local = cp.Problem(model.cvx.objective, cons)
+    try:
+        local.solve(solver="CLARABEL")
+    except cp.error.SolverError:
+        return None
+    if local.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or model.b.value is None:
+        return None
+    out = b.copy()
+    out[i0 + 1 : i2] = np.maximum(np.asarray(model.b.value)[i0 + 1 - lo : i2 - lo], 0.0)
+    return out
