@@ -30,3 +30,13 @@ FRICTION_ORDER_REL = 1e-7
 LINEARISATION_SOUND = 1e-12
 #: a linearised TOPP-RA pass may end the passes by rising this much (the greedy pass is not an optimiser).
 RA_PASS_RISE_REL = 1e-5
+#: degenerate paths: duration invariance under s ↦ λs, the √ε law of tiny motions, T = L/sd_max (relative).
+DEGENERATE_SCALING_REL = 1e-6
+#: trajectory: final sample time vs Result.duration (same sum, different order of additions), relative.
+FINAL_TIME_REL = 1e-12
+#: socp durations of equivalent problems (s in other units) at Clarabel's default tolerances: measured spread
+#: 4e-6 relative at N=60 on a two-link path (the SOCP optimum itself is only that accurate).
+SOCP_ACCURACY_REL = 2e-5
+#: toppra-lp vs toppra (seidel) on a joint-space cusp (q′ = 0 for all joints): measured 8e-6 (N=60) and
+#: 1.4e-5 (N=61); toppra-lp's CVXPY and exact backends agree with each other to 2e-7 there.
+CUSP_ORACLE_REL = 5e-5

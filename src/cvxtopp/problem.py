@@ -35,7 +35,7 @@ __all__ = ["Problem", "ConstraintRows", "SCHEMES", "COULOMB_CONVENTIONS", "SD_CA
 
 SCHEMES = ("collocation", "midpoint")
 #: default scale-aware ṡ cap: the fastest joint of the path may move at most this fast [rad/s].
-SD_CAP_JOINT_SPEED = 1e4
+SD_CAP_JOINT_SPEED = 1e3
 COULOMB_CONVENTIONS = ("conservative", "toppra")
 
 
@@ -97,7 +97,7 @@ class Problem:
     sd_max : float or None
         Global cap on ṡ [path units/s]; keeps b bounded where no limit bounds it (where q′ ≈ 0).
         ``None`` (the default) makes the cap scale-aware: ṡ·max_k‖q′(s_k)‖∞ ≤ ``SD_CAP_JOINT_SPEED``
-        (1e4 rad/s), so it never binds where a joint moves at a physical speed, whatever the units of s.
+        (1e3 rad/s), so it never binds where a joint moves at a physical speed, whatever the units of s.
         The resolved cap is :attr:`sd_cap`.
     coulomb_convention : {"conservative", "toppra"}
         How sign(q′) = 0 and sign changes are treated (see module docstring).

@@ -1,4 +1,4 @@
-"""Path-coordinate normalisation: solve on s̃ = s/λ so that max‖q̃′‖∞ = 1, then map the answer back.
+"""Path-coordinate normalisation: solve on s̃ = s/λ so that ṡ̃² is O(1), then map the answer back.
 
 The duration of a time law does not depend on how the path coordinate is scaled: with s = λ s̃,
 
@@ -7,13 +7,19 @@ The duration of a time law does not depend on how the path coordinate is scaled:
 the rows F·a + G·b̂ + H·√b̂ are unchanged (m̃ = λm, c̃ = λ²c, K_v q̃′√b̃ = K_v q′√b) and so is
 T = Σ 2Δ_k/(√b_k + √b_{k+1}). The discrete problems on the grids s_k and s_k/λ are therefore the same
 problem, but their numbers are not equally pleasant for an interior-point solver: a path given in
-millimetres of arc (s ∈ [0, 1e3]) or in fractions of a micro-motion has b spanning many decades, and
-Clarabel then ends "AlmostSolved", "InsufficientProgress", or — worse — "Solved" a few 1e-4 above the
-optimum. Choosing λ = 1/max_k‖q′(s_k)‖∞ makes ṡ̃ a joint speed in rad/s, which is O(1) for robots.
+millimetres of arc (s ∈ [0, 1e3]) has b ≈ 1e5, a micro-motion (q = q0 + ε p(s)) has b ≈ 1/ε, and
+Clarabel then ends "AlmostSolved" or "InsufficientProgress", or returns "Solved" far from the optimum
+(measured before this module: 7.09 s instead of 6.58 s for a two-link path with s ∈ [0, 1e3]).
 
-:func:`solve_normalised` is what :func:`cvxtopp.solve` calls. It solves the problem as given when
-max‖q′‖∞ is already within :data:`RESCALE_BAND`, and otherwise solves the rescaled problem and returns a
-Result on the caller's Problem (profile, sets and infeasibility locations in the caller's units).
+The reference b_ref is the median, over the constraint points, of the a = 0 maximum velocity curve of the
+rows (min over rows of hi/G for G > 0 and lo/G for G < 0, and the joint velocity bounds; the √ terms and the
+global ṡ cap are left out). λ = √b_ref makes b̃ ≈ 1 there; when no row bounds b (b_ref undefined) λ falls
+back to 1/max_k‖q′(s_k)‖∞, which makes ṡ̃ a joint speed.
+
+:func:`solve_normalised` is what :func:`cvxtopp.solve` calls. It solves the problem as given when b_ref is
+already within :data:`RESCALE_BAND` (so the usual problems — the seed circle, the shipped arm — are solved
+exactly as constructed), and otherwise solves the rescaled problem and returns a Result on the caller's
+Problem (profile, sets and infeasibility locations in the caller's units).
 """
 
 from __future__ import annotations
@@ -31,15 +37,53 @@ from .result import Profile, Result, Timings
 
 log = logging.getLogger(__name__)
 
-__all__ = ["RESCALE_BAND", "path_speed_scale", "rescaled_problem", "solve_normalised"]
+__all__ = [
+    "RESCALE_BAND",
+    "path_speed_scale",
+    "reference_b",
+    "normalising_factor",
+    "rescaled_problem",
+    "solve_normalised",
+]
 
-#: solve the problem as given when max‖q′‖∞ lies in this band [rad per path unit]; rescale otherwise.
-RESCALE_BAND = (0.1, 100.0)
+#: solve the problem as given when b_ref lies in this band [(path units/s)²]; rescale otherwise.
+RESCALE_BAND = (1e-2, 1e2)
 
 
 def path_speed_scale(problem: Problem) -> float:
     """max over grid points k and joints j of |q′_j(s_k)| [rad per path unit] (> 0 for a valid Problem)."""
     return float(np.abs(problem.nodes.dq).max())
+
+
+def reference_b(problem: Problem) -> float:
+    """Median over the constraint points of the a = 0 maximum velocity curve [(path units/s)²]; nan if unbounded.
+
+    Rows lo ≤ G·b ≤ hi (√ terms left out) bound b by hi/G (G > 0) and lo/G (G < 0); the joint velocity limits
+    bound it by (v_j/|q′_j|)². Points where standing still is inadmissible give no bound and are skipped.
+    """
+    rows = problem.rows
+    G = rows.G
+    with np.errstate(divide="ignore", invalid="ignore"):
+        bound = np.where(G > 0, rows.hi / np.where(G > 0, G, 1.0), np.inf)
+        bound = np.minimum(bound, np.where(G < 0, rows.lo / np.where(G < 0, G, 1.0), np.inf))
+    mvc = bound.min(axis=1, initial=np.inf)
+    vel = problem.robot.velocity_limits
+    if np.isfinite(vel).any():
+        dq = np.abs(problem.points.dq)
+        with np.errstate(divide="ignore"):
+            vb = np.where((dq > 0) & np.isfinite(vel), (vel / np.where(dq > 0, dq, 1.0)) ** 2, np.inf)
+        mvc = np.minimum(mvc, vb.min(axis=1))
+    ok = np.isfinite(mvc) & (mvc > 0)
+    return float(np.median(mvc[ok])) if ok.any() else float("nan")
+
+
+def normalising_factor(problem: Problem) -> float:
+    """λ with s = λ s̃: √b_ref, or 1/max‖q′‖∞ when no row bounds b; 1.0 when b_ref is inside the band."""
+    b_ref = reference_b(problem)
+    if np.isfinite(b_ref):
+        return 1.0 if RESCALE_BAND[0] <= b_ref <= RESCALE_BAND[1] else float(np.sqrt(b_ref))
+    scale = path_speed_scale(problem)
+    return 1.0 if 0.1 <= scale <= 10.0 else 1.0 / scale
 
 
 def rescaled_problem(problem: Problem, lam: float) -> Problem:
@@ -105,12 +149,11 @@ def solve_normalised(
     InfeasibleError
         With the grid index and joint of the rescaled solve and s in the caller's units.
     """
-    scale = path_speed_scale(problem)
-    if RESCALE_BAND[0] <= scale <= RESCALE_BAND[1]:
+    lam = normalising_factor(problem)
+    if lam == 1.0:
         return formulation(problem, solver=solver, **options)
-    lam = 1.0 / scale
     scaled = rescaled_problem(problem, lam)
-    log.info("solving on s/λ with λ=%.6g (max|q′| = %.6g)", lam, scale)
+    log.info("solving on s/λ with λ=%.6g", lam)
     try:
         inner = formulation(scaled, solver=solver, **options)
     except InfeasibleError as exc:
@@ -135,5 +178,5 @@ def solve_normalised(
             smoothing_s=t.smoothing_s,
         ),
         settings={**dict(inner.settings), "path_rescale": lam},
-        notes=(*inner.notes, f"solved on s/λ with λ={lam:.6g} so that max|q′| = 1 (conditioning)"),
+        notes=(*inner.notes, f"solved on s/λ with λ={lam:.6g} for conditioning (b ≈ 1 there)"),
     )
