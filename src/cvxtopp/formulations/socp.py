@@ -10,7 +10,11 @@ the side of a row where H·√b̂ is concave is linearised by the tangent of √
 (clamped to b̄ ≥ ε so the tangent exists). The tangent lies above √, so each iterate satisfies the
 true constraints, and because the previous iterate stays feasible the duration never increases. The
 convex side is kept exact with a hypograph variable ê ≤ √b̂. The first linearisation point is the
-optimum without viscous friction. Iterations stop when |ΔT| ≤ ``ccp_tol``·T or after ``ccp_max_iter``.
+optimum without viscous friction (Coulomb only); if its tangents admit no profile (heavy friction: the
+tangent exceeds √ by √b̄/2 at b = 0), the point is lowered (b̄ ← b̄/4, at most four times). Iterations stop
+when |ΔT| ≤ ``ccp_tol``·T, when T rises (in exact arithmetic it cannot, so a rise is the solver's accuracy
+floor, ~1e-9·T), or after ``ccp_max_iter``; the best iterate is returned. e_0 and e_N are fixed to
+ṡ_start and ṡ_end: otherwise e_0 ≤ √b_0 with b_0 = 0 met to a tolerance ε lets e_0 ≈ √ε buy ~1e-7·T.
 """
 
 from __future__ import annotations
