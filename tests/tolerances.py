@@ -40,3 +40,13 @@ SOCP_ACCURACY_REL = 2e-5
 #: toppra-lp vs toppra (seidel) on a joint-space cusp (q′ = 0 for all joints): measured 8e-6 (N=60) and
 #: 1.4e-5 (N=61); toppra-lp's CVXPY and exact backends agree with each other to 2e-7 there.
 CUSP_ORACLE_REL = 5e-5
+#: exact stage LPs (Fourier–Motzkin) and the MVC projection vs scipy's HiGHS, absolute (rows normalised, b = O(1)).
+EXACT_VS_HIGHS = 1e-9
+#: exact backend vs the CVXPY+Clarabel stage path: sets and profile, absolute, relative to max(1, max|K|).
+EXACT_VS_CVXPY_SETS = 1e-9
+#: exact backend's whole-pass kernels vs its own per-LP interface (same arithmetic, rounding only).
+EXACT_KERNELS = 1e-12
+#: Clarabel data-update stage path vs CVXPY's DPP re-solve (default tolerances 1e-8), sets, relative.
+IPM_SETS = 1e-7
+#: a fast path (direct Clarabel SOCP, data-update stage LPs, exact backend) leaves durations unchanged to this.
+FAST_PATH_DURATION_REL = 1e-6

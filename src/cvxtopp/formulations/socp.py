@@ -32,7 +32,7 @@ from ..diagnose import infeasible_error
 from ..errors import InfeasibleError, SolverError
 from ..problem import Problem
 from ..result import Profile, Result, Timings
-from .base import CvxpySolve, check_outcome, register, resolve_solver
+from .base import CvxpySolve, SolveOutcome, check_outcome, register, resolve_solver
 
 log = logging.getLogger(__name__)
 
@@ -68,6 +68,254 @@ def _row_matrices(problem: Problem) -> tuple[sp.csr_matrix, sp.csr_matrix, np.nd
     return A, S, point
 
 
+#: Clarabel's own statuses → cvxpy's status names (as in cvxpy's Clarabel interface).
+CLARABEL_STATUS = {
+    "Solved": cp.OPTIMAL,
+    "AlmostSolved": cp.OPTIMAL_INACCURATE,
+    "PrimalInfeasible": cp.INFEASIBLE,
+    "AlmostPrimalInfeasible": cp.INFEASIBLE_INACCURATE,
+    "DualInfeasible": cp.UNBOUNDED,
+    "AlmostDualInfeasible": cp.UNBOUNDED_INACCURATE,
+    "MaxIterations": cp.USER_LIMIT,
+    "MaxTime": cp.USER_LIMIT,
+}
+
+#: Clarabel settings of the direct SOCP path, matched to the accuracy the results need
+#: (grid_violation ≤ 1e-6, durations to 1e-6): rows are normalised by τmax and b is scaled to O(1), so a
+#: feasibility tolerance of 1e-7 is a row excess of ~1e-7 of the limit. Iterative refinement costs ≈ half
+#: of the solve time and is not needed at that tolerance; the fallback turns it back on.
+DIRECT_SETTINGS: dict[str, object] = {"tol_feas": 1e-7, "iterative_refinement_enable": False}
+#: the second attempt when the first does not end "Solved": Clarabel's defaults with tol_feas 1e-7.
+FALLBACK_SETTINGS: dict[str, object] = {"tol_feas": 1e-7}
+
+
+def point_bounds(
+    F: np.ndarray, G: np.ndarray, lo: np.ndarray, hi: np.ndarray, b_cap: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Exact b̂-range and a safe a-box of each constraint point's admissible set.
+
+    At point k the admissible pairs are P_k = {(a, b̂) : lo ≤ F·a + G·b̂ ≤ hi, 0 ≤ b̂ ≤ b_cap}. Eliminating the
+    single variable a by Fourier–Motzkin (every lower bound on a below every upper bound) gives the exact
+    projection [b_lo, b_hi] of P_k on b̂ (b_hi is the maximum velocity curve). The a-box [a_lo, a_hi] is a
+    superset of the projection on a: a_lo = max_i min_{b̂} L_i(b̂) ≤ min_{b̂} max_i L_i(b̂) (same for a_hi).
+
+    Parameters
+    ----------
+    F, G, lo, hi : ndarray, shape (N, r)
+        Normalised rows (no √b̂ terms).
+    b_cap : ndarray, shape (N,)
+        Upper bound on b̂ at each point (velocity limits / global cap).
+
+    Returns
+    -------
+    b_lo, b_hi, a_lo, a_hi : ndarray, shape (N,)
+        b_lo > b_hi means the point admits no pair.
+    """
+    nz = F != 0.0
+    Fs = np.where(nz, F, 1.0)
+    pos = F > 0.0
+    L0 = np.where(nz, np.where(pos, lo, hi) / Fs, -np.inf)  # a ≥ L0 + L1·b̂
+    U0 = np.where(nz, np.where(pos, hi, lo) / Fs, np.inf)  # a ≤ U0 + L1·b̂
+    L1 = np.where(nz, -G / Fs, 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        coef = L1[:, :, None] - L1[:, None, :]  # pair (i lower, j upper): coef·b̂ ≤ rhs
+        rhs = U0[:, None, :] - L0[:, :, None]
+        ratio = rhs / coef
+        b_hi = np.min(np.where(coef > 0, ratio, np.inf), axis=(1, 2))
+        b_lo = np.max(np.where(coef < 0, ratio, -np.inf), axis=(1, 2))
+        bad = ((coef == 0) & (rhs < 0)).any(axis=(1, 2))
+        flat = ~nz  # rows without a: lo ≤ G·b̂ ≤ hi
+        g_hi = np.where(flat & (G > 0), hi / G, np.where(flat & (G < 0), lo / G, np.inf))
+        g_lo = np.where(flat & (G > 0), lo / G, np.where(flat & (G < 0), hi / G, -np.inf))
+        bad |= (flat & (G == 0) & ((lo > 0) | (hi < 0))).any(axis=1)
+    b_hi = np.minimum(np.minimum(b_hi, g_hi.min(axis=1, initial=np.inf)), b_cap)
+    b_lo = np.maximum(np.maximum(b_lo, g_lo.max(axis=1, initial=-np.inf)), 0.0)
+    b_lo = np.where(bad, np.inf, b_lo)
+    with np.errstate(invalid="ignore"):
+        a_lo = np.max(np.minimum(L0 + L1 * b_lo[:, None], L0 + L1 * b_hi[:, None]), axis=1)
+        a_hi = np.min(np.maximum(U0 + L1 * b_lo[:, None], U0 + L1 * b_hi[:, None]), axis=1)
+    return b_lo, b_hi, a_lo, a_hi
+
+
+class _BValue:
+    """Holds the latest b (N+1,) of the direct path, read like a CVXPY variable's ``.value``."""
+
+    value: np.ndarray | None = None
+
+
+class DirectClarabelSocp:
+    """The linear SOCP (no √b̂ rows, no jump rows) assembled as Clarabel data, without CVXPY.
+
+    Same optimum as the CVXPY model, written for the interior-point method (Verscheure et al. 2009):
+
+    * b_k = σ_k β_k with σ_k = min(b_upper_k, the maximum velocity curve implied at k) so β = O(1);
+      e_k = √σ_k ε_k with ε_k² ≤ β_k (rotated cone); the interval time cone d_k·(e_k + e_{k+1}) ≥ 1 is
+      written as δ_k·y_k ≥ 1 with y_k = ρ_k(√σ_k ε_k + √σ_{k+1} ε_{k+1}), ρ_k = 1/(√σ_k + √σ_{k+1}),
+      d_k = ρ_k δ_k, minimise Σ 2Δ_k ρ_k δ_k;
+    * a is eliminated, a_k = (b_{k+1} − b_k)/(2Δ_k);
+    * rows that provably cannot bind are dropped: a row side whose extreme over a box containing the
+      point's admissible set (:func:`point_bounds`) stays inside its bound by 1e-9 is no facet of that set;
+    * caps b_k ≤ b_upper_k are kept only where the maximum velocity curve does not already imply them.
+
+    ``solve()`` returns a :class:`SolveOutcome` with Clarabel's raw status; when the first attempt is not
+    "Solved" it is repeated once with :data:`FALLBACK_SETTINGS` and the better outcome is kept.
+    """
+
+    def __init__(self, problem: Problem, options: dict[str, object] | None = None) -> None:
+        import clarabel
+
+        self._clarabel = clarabel
+        self.problem = problem
+        self.options = dict(options or {})
+        self.b = _BValue()
+        rows = problem.rows
+        N, r = rows.F.shape
+        w0, w1 = problem.weights
+        ub = problem.b_upper
+        b_lo, b_hi, a_lo, a_hi = point_bounds(rows.F, rows.G, rows.lo, rows.hi, w0 * ub[:-1] + w1 * ub[1:])
+        self.empty_points = np.flatnonzero(b_lo > b_hi * (1 + 1e-12) + 1e-12)
+        if problem.scheme == "collocation":
+            implied = np.append(b_hi, np.inf)
+        else:  # b̂_k ≤ b_hi_k and b ≥ 0 imply b_k ≤ 2·b_hi_k and b_{k+1} ≤ 2·b_hi_k
+            implied = 2.0 * np.minimum(np.append(b_hi, np.inf), np.insert(b_hi, 0, np.inf))
+        sig = np.minimum(ub, implied)
+        sig[-1] = min(sig[-1], sig[-2])  # b_0, b_N are fixed: scale them like their neighbours
+        sig[0] = min(sig[0], sig[1])
+        top = float(np.max(sig[np.isfinite(sig)], initial=1.0))
+        sig = np.clip(np.where(np.isfinite(sig), sig, top), 1e-6 * max(top, 1e-12), None)
+        self.sigma = sig
+        F, G = rows.F, rows.G
+        with np.errstate(invalid="ignore"):  # F = 0 with an unbounded a-box: the a term is 0
+            F_lo = np.where(F == 0.0, 0.0, F * a_lo[:, None])
+            F_hi = np.where(F == 0.0, 0.0, F * a_hi[:, None])
+            F_box, F_min = np.maximum(F_lo, F_hi), np.minimum(F_lo, F_hi)
+            vmax = F_box + np.maximum(G * b_lo[:, None], G * b_hi[:, None])
+            vmin = F_min + np.minimum(G * b_lo[:, None], G * b_hi[:, None])
+        keep_hi = ~(vmax <= rows.hi - 1e-9)  # NaN (empty point) keeps the row
+        keep_lo = ~(vmin >= rows.lo + 1e-9)
+        self.rows_kept = int(keep_hi.sum() + keep_lo.sum())
+        self.rows_total = 2 * N * r
+
+        ib, ie, idd = 0, N + 1, 2 * (N + 1)
+        nx = idd + N
+        rows_i: list[np.ndarray] = []
+        J: list[np.ndarray] = []
+        V: list[np.ndarray] = []
+        B: list[np.ndarray] = []
+        # zero cone: b_0, b_N
+        rows_i.append(np.array([0, 1]))
+        J.append(np.array([ib, ib + N]))
+        V.append(np.ones(2))
+        B.append(np.array([problem.b_start / sig[0], problem.b_end / sig[N]]))
+        m = 2
+        two_delta = 2.0 * problem.delta[:, None]
+        P = (-F / two_delta + w0 * G) * sig[:-1, None]  # coefficient of β_k
+        Q = (F / two_delta + w1 * G) * sig[1:, None]  # coefficient of β_{k+1}
+        point = np.broadcast_to(np.arange(N)[:, None], F.shape)
+        for keep, sign, bound in ((keep_hi, 1.0, rows.hi), (keep_lo, -1.0, -rows.lo)):
+            k = point[keep]
+            ridx = m + np.arange(k.size)
+            rows_i += [ridx, ridx]
+            J += [ib + k, ib + k + 1]
+            V += [sign * P[keep], sign * Q[keep]]
+            B.append(bound[keep])
+            m += k.size
+        cap = np.flatnonzero(np.isfinite(ub) & (ub <= implied * (1 + 1e-12)))
+        cap = cap[(cap > 0) & (cap < N)]
+        rows_i.append(m + np.arange(cap.size))
+        J.append(ib + cap)
+        V.append(np.ones(cap.size))
+        B.append(ub[cap] / sig[cap])
+        m += cap.size
+        n_nonneg = m - 2
+        # rotated cones ε_k² ≤ β_k as (β+1, 2ε, β−1) ∈ SOC3 (Clarabel: s = b − A·x ∈ K)
+        k = np.arange(N + 1)
+        base = m + 3 * k
+        rows_i += [base, base + 1, base + 2]
+        J += [ib + k, ie + k, ib + k]
+        V += [-np.ones(N + 1), np.full(N + 1, -2.0), -np.ones(N + 1)]
+        B.append(np.tile([1.0, 0.0, -1.0], N + 1))
+        m += 3 * (N + 1)
+        # interval-time cones δ_k·y_k ≥ 1 as (δ + y, 2, δ − y) ∈ SOC3
+        root = np.sqrt(sig)
+        rho = 1.0 / (root[:-1] + root[1:])
+        c0, c1 = rho * root[:-1], rho * root[1:]
+        k = np.arange(N)
+        base = m + 3 * k
+        rows_i += [base, base, base, base + 2, base + 2, base + 2]
+        J += [idd + k, ie + k, ie + k + 1, idd + k, ie + k, ie + k + 1]
+        V += [-np.ones(N), -c0, -c1, -np.ones(N), c0, c1]
+        B.append(np.tile([0.0, 2.0, 0.0], N))
+        m += 3 * N
+        self.A = sp.csc_matrix((np.concatenate(V), (np.concatenate(rows_i), np.concatenate(J))), shape=(m, nx))
+        self.rhs = np.concatenate(B)
+        self.q = np.zeros(nx)
+        self.q[idd:] = 2.0 * problem.delta * rho
+        self.P = sp.csc_matrix((nx, nx))
+        socs = [clarabel.SecondOrderConeT(3)] * (2 * N + 1)
+        self.cones = [clarabel.ZeroConeT(2), clarabel.NonnegativeConeT(n_nonneg), *socs]
+        self.attempts: list[str] = []
+
+    def _settings(self, base: dict[str, object]) -> object:
+        settings = self._clarabel.DefaultSettings()
+        settings.verbose = False
+        for key, value in {**base, **self.options}.items():
+            setattr(settings, key, value)
+        return settings
+
+    def _attempt(self, base: dict[str, object]) -> tuple[SolveOutcome, np.ndarray | None]:
+        t0 = time.perf_counter()
+        try:
+            solver = self._clarabel.DefaultSolver(self.P, self.q, self.A, self.rhs, self.cones, self._settings(base))
+            sol = solver.solve()
+        except (ValueError, RuntimeError, TypeError, AttributeError) as exc:  # bad option or data
+            return SolveOutcome(cp.SOLVER_ERROR, str(exc), 0, time.perf_counter() - t0), None
+        raw = str(sol.status)
+        status = CLARABEL_STATUS.get(raw, cp.SOLVER_ERROR)
+        self.attempts.append(f"direct:{raw}")
+        x = np.asarray(sol.x, dtype=float)
+        b = x[: self.problem.N + 1] * self.sigma if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) else None
+        return SolveOutcome(status, raw, int(sol.iterations), time.perf_counter() - t0), b
+
+    def _cvxpy_attempt(self) -> tuple[SolveOutcome, np.ndarray | None]:
+        """The CVXPY model of the same problem (Clarabel defaults), the cascade's last step."""
+        model = SocpModel(self.problem, "CLARABEL", solver_options={**self.options, "socp_backend": "cvxpy"})
+        out = model._solve.solve()
+        self.attempts.append(f"cvxpy:{out.raw_status}")
+        value = model.b.value if out.ok else None
+        return out, (None if value is None else np.asarray(value, dtype=float))
+
+    def solve(self) -> SolveOutcome:
+        """Solve; sets ``self.b.value``; Clarabel's status is kept verbatim.
+
+        Cascade: the fast settings; if that does not end "Solved" (and is not infeasible), Clarabel with
+        iterative refinement (:data:`FALLBACK_SETTINGS`); if still not "Solved", the CVXPY model. The first
+        "Solved" outcome wins, else the last one with a solution; iterations and seconds add up.
+        """
+        steps = (
+            lambda: self._attempt(DIRECT_SETTINGS),
+            lambda: self._attempt(FALLBACK_SETTINGS),
+            self._cvxpy_attempt,
+        )
+        best: tuple[SolveOutcome, np.ndarray | None] | None = None
+        seconds, iters = 0.0, 0
+        for i, step in enumerate(steps):
+            out, b = step()
+            seconds, iters = seconds + out.seconds, iters + out.iterations
+            if best is None or out.ok or not best[0].ok:
+                best = (out, b)
+            if out.status == cp.OPTIMAL or out.status.startswith("infeasible"):
+                break
+            if i + 1 < len(steps):
+                log.info("socp/CLARABEL direct: %s after %d iterations; next attempt", out.raw_status, out.iterations)
+        assert best is not None
+        out, b = best
+        self.b.value = b
+        return SolveOutcome(out.status, out.raw_status, iters, seconds)
+
+
+
+
 class SocpModel:
     """The SOCP for one Problem, built once; with viscous friction the tangents are parameters.
 
@@ -94,6 +342,20 @@ class SocpModel:
         self.problem = problem
         rows = problem.rows
         N, _ = rows.F.shape
+        options = dict(solver_options or {})
+        backend = str(options.pop("socp_backend", "direct"))
+        self.alpha: cp.Parameter | None = None
+        self.beta: cp.Parameter | None = None
+        self.solver = solver
+        if backend == "direct" and solver == "CLARABEL" and max_jump is None and not rows.has_sqrt:
+            # fast path: Clarabel data assembled directly (scaled, pruned); see DirectClarabelSocp
+            t0 = time.perf_counter()
+            self._solve = DirectClarabelSocp(problem, options)  # type: ignore[assignment]
+            self.b = self._solve.b  # type: ignore[assignment]
+            self.cvx = None
+            self.build_time_s = time.perf_counter() - t0
+            return
+        solver_options = options
         A, S, point = _row_matrices(problem)
         lo, hi, H = rows.lo.ravel(), rows.hi.ravel(), rows.H.ravel()
         pos, neg, lin = np.flatnonzero(H > 0), np.flatnonzero(H < 0), np.flatnonzero(H == 0)

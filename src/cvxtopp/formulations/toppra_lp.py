@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import cvxpy as cp
 import numpy as np
+import scipy.sparse as sp
 
 from ..diagnose import infeasible_error
 from ..errors import CvxtoppError, InvalidInputError
@@ -92,14 +93,136 @@ class StageSolver:
         raise NotImplementedError
 
 
+class _DirectClarabelLP:
+    """One compiled CVXPY LP re-solved by calling Clarabel directly with updated data.
+
+    The Clarabel data (q, the values of A on a fixed sparsity pattern, b) of a DPP problem is affine in the
+    flattened parameter vector θ. The map D(θ) = D₀ + M·θ is read off the compiled problem once, at build,
+    by ``get_problem_data`` at a base point and at each unit step (and checked at a third point). A stage
+    update is then one small mat-vec and ``DefaultSolver.update`` + ``solve``: no CVXPY on the hot path.
+    ``available`` is False when the structure is not affine on a fixed pattern (the caller then uses the
+    ordinary CVXPY re-solve).
+    """
+
+    def __init__(
+        self,
+        problem: cp.Problem,
+        params: list[cp.Parameter],
+        variable: cp.Variable,
+        options: dict[str, object],
+        rng: np.random.Generator,
+    ) -> None:
+        import clarabel
+        from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import dims_to_solver_cones
+
+        from .socp import CLARABEL_STATUS
+
+        self._status_map = CLARABEL_STATUS
+        self.problem, self.params = problem, params
+        self.available = False
+        sizes = [int(np.prod(p.shape)) if p.shape else 1 for p in params]
+        self._splits = np.cumsum(sizes)[:-1]
+        n = int(sum(sizes))
+        theta0 = rng.uniform(0.5, 1.5, n)
+        base = self._data(theta0)
+        q0, A0, b0, dims, col = base
+        self._pattern = (A0.indices.copy(), A0.indptr.copy(), A0.shape)
+        d0 = np.concatenate([q0, A0.data, b0])
+        M = np.empty((d0.size, n))
+        for i in range(n):
+            theta = theta0.copy()
+            theta[i] += 1.0
+            q, A, b, _, _ = self._data(theta)
+            if not self._same_pattern(A):
+                return
+            M[:, i] = np.concatenate([q, A.data, b]) - d0
+        self._M, self._d0 = M, d0 - M @ theta0
+        theta1 = rng.uniform(0.5, 1.5, n)
+        q1, A1, b1, _, _ = self._data(theta1)
+        if not self._same_pattern(A1):
+            return
+        check = np.concatenate([q1, A1.data, b1])
+        if not np.allclose(self._d0 + M @ theta1, check, rtol=1e-12, atol=1e-12):
+            return
+        self._nq, self._nA = q0.size, A0.data.size
+        self._col = slice(col, col + variable.size)
+        self._clarabel, self._cones = clarabel, dims_to_solver_cones(dims)
+        self._fallback_settings = self._settings(options, {})
+        self._P = sp.csc_matrix((q0.size, q0.size))
+        A = sp.csc_matrix((A0.data.copy(), *self._pattern[:2]), shape=A0.shape)
+        settings = self._settings(options, STAGE_LP_SETTINGS)
+        self._solver = clarabel.DefaultSolver(self._P, q0, A, b0, self._cones, settings)
+        self.available = bool(self._solver.is_data_update_allowed())
+        self.fallbacks = 0
+
+    def _settings(self, options: dict[str, object], base: dict[str, object]) -> object:
+        settings = self._clarabel.DefaultSettings()
+        settings.verbose = False
+        for key, value in {**base, **options}.items():
+            setattr(settings, key, value)
+        # presolve would drop rows with infinite bounds and forbid data updates; our bounds are finite
+        settings.presolve_enable = False
+        return settings
+
+    def _same_pattern(self, A: sp.csc_matrix) -> bool:
+        ind, ptr, shape = self._pattern
+        return A.shape == shape and np.array_equal(A.indices, ind) and np.array_equal(A.indptr, ptr)
+
+    def _data(self, theta: np.ndarray) -> tuple[np.ndarray, sp.csc_matrix, np.ndarray, object, int]:
+        for p, v in zip(self.params, np.split(theta, self._splits), strict=True):
+            p.value = v.reshape(p.shape) if p.shape else float(v[0])
+        data, _, _ = self.problem.get_problem_data("CLARABEL")
+        A = sp.csc_matrix(data["A"])
+        A.sort_indices()
+        col = data[cp.settings.PARAM_PROB].var_id_to_col
+        var_col = min(col.values()) if len(col) == 1 else -1
+        return np.asarray(data["c"], dtype=float), A, np.asarray(data["b"], dtype=float), data["dims"], var_col
+
+    def solve(self, theta: np.ndarray) -> tuple[np.ndarray | None, SolveOutcome]:
+        """Solve at the parameter vector θ; returns (variable value or None, outcome)."""
+        t0 = time.perf_counter()
+        d = self._d0 + self._M @ theta
+        nq, nA = self._nq, self._nA
+        q, A_values, b = d[:nq], d[nq : nq + nA], d[nq + nA :]
+        self._solver.update(q=q, A=A_values, b=b)
+        sol = self._solver.solve()
+        raw = str(sol.status)
+        status = self._status_map.get(raw, cp.SOLVER_ERROR)
+        iterations = int(sol.iterations)
+        if status != cp.OPTIMAL and not status.startswith("infeasible"):
+            # second attempt from scratch with Clarabel's default tolerances
+            self.fallbacks += 1
+            A = sp.csc_matrix((A_values, *self._pattern[:2]), shape=self._pattern[2])
+            sol = self._clarabel.DefaultSolver(self._P, q, A, b, self._cones, self._fallback_settings).solve()
+            raw = str(sol.status)
+            status = self._status_map.get(raw, cp.SOLVER_ERROR)
+            iterations += int(sol.iterations)
+        value = None
+        if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
+            value = np.asarray(sol.x, dtype=float)[self._col]
+        return value, SolveOutcome(status, raw, iterations, time.perf_counter() - t0)
+
+
+#: Clarabel settings of the direct stage-LP path: tighter than the defaults (1e-8) so the sets agree with the
+#: exact backend to ~1e-10; a 2-variable LP costs one or two more iterations for it.
+STAGE_LP_SETTINGS: dict[str, object] = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}
+
+
 class CvxpyStageSolver(StageSolver):
-    """Stage LPs as two parametrised CVXPY problems (2-variable and 1-variable), compiled once."""
+    """Stage LPs as two parametrised CVXPY problems (2-variable and 1-variable), compiled once.
+
+    With Clarabel (the default) each problem's parameter→data map is taken once from the compiled problem
+    and every stage is re-solved by Clarabel's data update (:class:`_DirectClarabelLP`), keeping Clarabel's
+    raw status. Other solvers, or ``direct=False`` in the options, use CVXPY's DPP re-solve.
+    """
 
     name = "CLARABEL"
 
     def __init__(self, data: StageData, solver: str = "CLARABEL", options: dict[str, object] | None = None) -> None:
         super().__init__(data)
         self.name = solver
+        opts = dict(options or {})
+        direct = bool(opts.pop("direct", True))
         r = data.Au.shape[1]
         t0 = time.perf_counter()
         # 2-variable LP in (u, x)
@@ -137,9 +260,20 @@ class CvxpyStageSolver(StageSolver):
         )
         self._set2(0, (0.0, 1.0), 0.0, 1.0, 0.0, 1.0)
         self._set1(0, 0.0, 0.0, 1.0)
-        opts = dict(options or {})
         self._p2 = CvxpySolve(prob2, solver, opts)
         self._p1 = CvxpySolve(prob1, solver, opts)
+        self._d2: _DirectClarabelLP | None = None
+        self._d1: _DirectClarabelLP | None = None
+        if direct and solver == "CLARABEL":
+            rng = np.random.default_rng(0)
+            p2 = [self._au, self._ax, self._lo, self._hi, self._xlo, self._xhi, self._tlo, self._thi, self._dd, self._c]
+            d2 = _DirectClarabelLP(prob2, p2, z, opts, rng)
+            p1 = [self._au1, self._rlo, self._rhi, self._dd1, self._ulo, self._uhi]
+            d1 = _DirectClarabelLP(prob1, p1, u, opts, rng)
+            if d2.available and d1.available:
+                self._d2, self._d1 = d2, d1
+            else:
+                log.info("toppra-lp: Clarabel data-update path unavailable; using CVXPY re-solves")
         self.build_time_s = time.perf_counter() - t0
 
     def _set2(self, k: int, c: tuple[float, float], xlo: float, xhi: float, tlo: float, thi: float) -> None:
@@ -162,12 +296,27 @@ class CvxpyStageSolver(StageSolver):
     def lp2(
         self, k: int, c: tuple[float, float], xlo: float, xhi: float, tlo: float, thi: float
     ) -> tuple[np.ndarray, SolveOutcome]:
+        if self._d2 is not None:
+            d = self.data
+            theta = np.concatenate(
+                [d.Au[k], d.Ax[k], d.lo[k], d.hi[k], (xlo, xhi, tlo, thi, d.two_delta[k], c[0], c[1])]
+            )
+            value, out = self._d2.solve(theta)
+            return (value if value is not None else np.full(2, np.nan)), out
         self._set2(k, c, xlo, xhi, tlo, thi)
         out = self._p2.solve()
         value = self._z.value if out.ok else None
         return (np.asarray(value, dtype=float) if value is not None else np.full(2, np.nan)), out
 
     def lp1(self, k: int, x: float, tlo: float, thi: float, relax: float = 0.0) -> tuple[float, SolveOutcome]:
+        if self._d1 is not None:
+            d = self.data
+            shift = d.Ax[k] * x
+            theta = np.concatenate(
+                [d.Au[k], d.lo[k] - shift - relax, d.hi[k] - shift + relax, (d.two_delta[k], tlo - x, thi - x)]
+            )
+            value, out = self._d1.solve(theta)
+            return (float(value[0]) if value is not None else float("nan")), out
         self._set1(k, x, tlo, thi, relax)
         out = self._p1.solve()
         value = self._u.value if out.ok else None
@@ -227,24 +376,43 @@ class _Passes:
         check_outcome(out, METHOD, self.stage.name, stage=k)  # raises SolverError
         return None
 
+    def _whole_pass(self, name: str, n_lps: int, *args: object) -> np.ndarray | None:
+        """Run the stage solver's whole-pass kernel ``name`` when it has one (e.g. the exact backend).
+
+        Returns its result, or None when there is no such kernel or it stopped at an empty set (the
+        per-stage loop then reruns and raises the diagnosed error).
+        """
+        kernel = getattr(self.stage, name, None)
+        if kernel is None:
+            return None
+        value, bad, seconds = kernel(*args)
+        self.seconds += seconds
+        if bad >= 0:
+            return None
+        self.iterations += n_lps
+        self.last_status = self.stage.name
+        return value
+
     def controllable(self) -> np.ndarray:
         """K_k for k = N…0, shape (N+1, 2)."""
         p, d = self.problem, self.stage.data
         N = d.N
-        K = np.empty((N + 1, 2))
-        K[N] = (p.b_end, p.b_end)
-        for k in range(N - 1, -1, -1):
-            tlo, thi = K[k + 1]
-            bounds = []
-            for c in ((0.0, 1.0), (0.0, -1.0)):
-                z, out = self.stage.lp2(k, c, 0.0, float(d.x_upper[k]), tlo, thi)
-                err = self._infeasible(out, k, "controllable set")
-                if err is not None:
-                    raise err
-                self._account(out, k)
-                bounds.append(z[1])
-            lo_k, hi_k = max(bounds[0], 0.0), min(bounds[1], float(d.x_upper[k]))
-            K[k] = (lo_k, max(hi_k, lo_k))
+        K = self._whole_pass("controllable_sets", 2 * N, p.b_end)  # None: no whole-pass kernel, or it failed
+        if K is None:
+            K = np.empty((N + 1, 2))
+            K[N] = (p.b_end, p.b_end)
+            for k in range(N - 1, -1, -1):
+                tlo, thi = K[k + 1]
+                bounds = []
+                for c in ((0.0, 1.0), (0.0, -1.0)):
+                    z, out = self.stage.lp2(k, c, 0.0, float(d.x_upper[k]), tlo, thi)
+                    err = self._infeasible(out, k, "controllable set")
+                    if err is not None:
+                        raise err
+                    self._account(out, k)
+                    bounds.append(z[1])
+                lo_k, hi_k = max(bounds[0], 0.0), min(bounds[1], float(d.x_upper[k]))
+                K[k] = (lo_k, max(hi_k, lo_k))
         tol = 1e-9 * max(1.0, K[0, 1])
         if not (K[0, 0] - tol <= p.b_start <= K[0, 1] + tol):
             raise infeasible_error(
@@ -256,24 +424,26 @@ class _Passes:
         """Greedy forward pass inside the controllable sets."""
         p, d = self.problem, self.stage.data
         N = d.N
-        x = np.empty(N + 1)
-        x[0] = min(max(p.b_start, K[0, 0]), K[0, 1])
-        for k in range(N):
-            tlo, thi = K[k + 1]
-            u, out = self.stage.lp1(k, float(x[k]), tlo, thi)
-            relax = 0.0
-            while not out.ok and relax < 1e-7:
-                # x_k sits on the boundary of K_k, which an interior-point solver locates to ~1e-9
-                # relative: retry with the rows widened by a tolerance far below grid_violation's 1e-6.
-                relax = 1e-10 if relax == 0.0 else 10.0 * relax
-                u, out = self.stage.lp1(k, float(x[k]), tlo, thi, relax=relax)
-            if relax > 0.0 and out.ok:
-                self.relaxed = max(self.relaxed, relax)
-            err = self._infeasible(out, k, "greedy step (x outside its controllable set)")
-            if err is not None:
-                raise err
-            self._account(out, k)
-            x[k + 1] = min(max(x[k] + d.two_delta[k] * u, tlo), thi)
+        x = self._whole_pass("greedy_forward", N, K, p.b_start)  # None: no kernel, or it failed
+        if x is None:
+            x = np.empty(N + 1)
+            x[0] = min(max(p.b_start, K[0, 0]), K[0, 1])
+            for k in range(N):
+                tlo, thi = K[k + 1]
+                u, out = self.stage.lp1(k, float(x[k]), tlo, thi)
+                relax = 0.0
+                while not out.ok and relax < 1e-7:
+                    # x_k sits on the boundary of K_k, which an interior-point solver locates to ~1e-9
+                    # relative: retry with the rows widened by a tolerance far below grid_violation's 1e-6.
+                    relax = 1e-10 if relax == 0.0 else 10.0 * relax
+                    u, out = self.stage.lp1(k, float(x[k]), tlo, thi, relax=relax)
+                if relax > 0.0 and out.ok:
+                    self.relaxed = max(self.relaxed, relax)
+                err = self._infeasible(out, k, "greedy step (x outside its controllable set)")
+                if err is not None:
+                    raise err
+                self._account(out, k)
+                x[k + 1] = min(max(x[k] + d.two_delta[k] * u, tlo), thi)
         x[0], x[N] = p.b_start, p.b_end
         return Profile.from_b(p.s, x)
 
@@ -281,6 +451,9 @@ class _Passes:
         """L_k for k = 0…N, shape (N+1, 2) (intersected with the one-step sets χ_k)."""
         p, d = self.problem, self.stage.data
         N = d.N
+        L_fast = self._whole_pass("reachable_sets", 4 * N, p.b_start)
+        if L_fast is not None:
+            return L_fast
         chi = np.empty((N + 1, 2))
         chi[N] = (0.0, d.x_upper[N])
         for k in range(N):

@@ -1,0 +1,233 @@
+"""The fast paths give the same numbers as the slow ones (no timings here: speed lives in benchmarks/peers.py).
+
+* the exact stage backend (Fourier–Motzkin, numba or plain Python) against scipy's HiGHS on random stage LPs,
+  against the CVXPY path (sets and profile), and its whole-pass kernels against its own per-LP interface;
+* the CVXPY stage path through Clarabel's data update against CVXPY's ordinary DPP re-solve;
+* the direct (scaled, pruned) Clarabel SOCP against the CVXPY model, and its row pruning and maximum
+  velocity curve against independent LPs.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.optimize import linprog
+
+import cvxtopp as ct
+from cvxtopp import metrics
+from cvxtopp.formulations import stage_exact
+from cvxtopp.formulations.socp import DirectClarabelSocp, SocpModel, point_bounds
+from cvxtopp.formulations.toppra_lp import STAGE_SOLVERS, StageData, register_stage_solver
+
+from . import tolerances as tol
+
+
+def _set_scale(*arrays: np.ndarray) -> float:
+    return max(1.0, *(float(np.nanmax(np.abs(a))) for a in arrays))
+
+
+@pytest.fixture(scope="module")
+def circle100(two_link, circle) -> ct.Problem:
+    return ct.Problem(two_link, circle, 100)
+
+
+@pytest.fixture(scope="module")
+def arm6_vel_midpoint() -> ct.Problem:
+    """URDF velocity limits on: most of the profile rides the velocity cap."""
+    return ct.Problem(ct.Robot.arm6(), ct.JointPath.random_waypoints(6, seed=2), 80, scheme="midpoint")
+
+
+@pytest.fixture(scope="module")
+def arm6_torque(arm6, random6) -> ct.Problem:
+    return ct.Problem(arm6, random6, 120)
+
+
+# ---------------------------------------------------------------------------------------------- exact backend
+def _linprog_stage(data: StageData, k: int, c, xlo, xhi, tlo, thi) -> tuple[float, bool]:
+    """The same stage LP by HiGHS: rows as two-sided inequalities in (u, x)."""
+    A = np.column_stack([data.Au[k], data.Ax[k]])
+    A_ub = np.vstack([A, -A, [data.two_delta[k], 1.0], [-data.two_delta[k], -1.0]])
+    b_ub = np.concatenate([data.hi[k], -data.lo[k], [thi, -tlo]])
+    res = linprog(c, A_ub=A_ub, b_ub=b_ub, bounds=[(None, None), (xlo, xhi)], method="highs")
+    return (float(res.fun) if res.status == 0 else np.nan), res.status == 0
+
+
+def test_exact_stage_lp_matches_highs(arm6_torque) -> None:
+    data = StageData.linear(arm6_torque)
+    solver = stage_exact.ExactStageSolver(data, {})
+    rng = np.random.default_rng(7)
+    checked = infeasible = 0
+    for _ in range(60):
+        k = int(rng.integers(data.N))
+        xhi = float(rng.uniform(0.0, 3.0))
+        xlo = float(rng.uniform(0.0, xhi))
+        tlo = float(rng.uniform(0.0, 3.0))
+        thi = tlo + float(rng.uniform(0.0, 2.0))
+        angle = rng.uniform(0, 2 * np.pi)
+        c = (float(np.cos(angle)), float(np.sin(angle)))
+        z, out = solver.lp2(k, c, xlo, xhi, tlo, thi)
+        ref, feasible = _linprog_stage(data, k, c, xlo, xhi, tlo, thi)
+        assert out.ok == feasible
+        if feasible:
+            checked += 1
+            assert c[0] * z[0] + c[1] * z[1] == pytest.approx(ref, abs=tol.EXACT_VS_HIGHS)
+            # the returned point is feasible
+            rows = data.Au[k] * z[0] + data.Ax[k] * z[1]
+            assert np.all(rows <= data.hi[k] + tol.EXACT_VS_HIGHS) and np.all(rows >= data.lo[k] - tol.EXACT_VS_HIGHS)
+        else:
+            infeasible += 1
+    assert checked >= 10 and infeasible >= 1  # both branches exercised
+
+
+def test_exact_lp1_matches_highs(arm6_torque) -> None:
+    data = StageData.linear(arm6_torque)
+    solver = stage_exact.ExactStageSolver(data, {})
+    K = ct.solve(arm6_torque, "toppra-lp", solver="exact", reachable=False).controllable
+    for k in (0, 17, 60, data.N - 1):
+        x = 0.5 * (K[k, 0] + K[k, 1])
+        tlo, thi = K[k + 1]
+        u, out = solver.lp1(k, x, tlo, thi)
+        A_ub = np.concatenate([data.Au[k], -data.Au[k], [data.two_delta[k], -data.two_delta[k]]])[:, None]
+        b_ub = np.concatenate([data.hi[k] - data.Ax[k] * x, data.Ax[k] * x - data.lo[k], [thi - x, x - tlo]])
+        res = linprog([-1.0], A_ub=A_ub, b_ub=b_ub, bounds=[(None, None)], method="highs")
+        assert out.ok and res.status == 0
+        assert u == pytest.approx(-res.fun, abs=tol.EXACT_VS_HIGHS)
+
+
+@pytest.mark.parametrize("case", ["circle100", "arm6_vel_midpoint", "arm6_torque"])
+def test_exact_matches_cvxpy_sets_and_profile(case: str, request) -> None:
+    problem = request.getfixturevalue(case)
+    exact = ct.solve(problem, "toppra-lp", solver="exact")
+    cvx = ct.solve(problem, "toppra-lp")
+    assert exact.status == cvx.status == "optimal" and exact.solver == "exact"
+    scale = _set_scale(cvx.controllable)
+    assert np.max(np.abs(exact.controllable - cvx.controllable)) <= tol.EXACT_VS_CVXPY_SETS * scale
+    assert np.array_equal(np.isnan(exact.reachable), np.isnan(cvx.reachable))
+    assert np.nanmax(np.abs(exact.reachable - cvx.reachable)) <= tol.EXACT_VS_CVXPY_SETS * scale
+    assert np.max(np.abs(exact.profile.b - cvx.profile.b)) <= tol.EXACT_VS_CVXPY_SETS * scale
+    assert exact.duration == pytest.approx(cvx.duration, rel=tol.FAST_PATH_DURATION_REL)
+    assert metrics.grid_violation(problem, exact.profile) <= tol.GRID_VIOLATION
+
+
+class _PerLpExact(stage_exact.ExactStageSolver):
+    """The exact backend without its whole-pass kernels: _Passes drives lp2/lp1 stage by stage."""
+
+    controllable_sets = None
+    greedy_forward = None
+    reachable_sets = None
+
+
+def test_exact_whole_pass_kernels_equal_per_lp_interface(arm6_vel_midpoint) -> None:
+    register_stage_solver("exact-per-lp", lambda data, options: _PerLpExact(data, options))
+    try:
+        fast = ct.solve(arm6_vel_midpoint, "toppra-lp", solver="exact")
+        slow = ct.solve(arm6_vel_midpoint, "toppra-lp", solver="exact-per-lp")
+    finally:
+        STAGE_SOLVERS.pop("exact-per-lp")
+    scale = _set_scale(slow.controllable)
+    assert np.max(np.abs(fast.controllable - slow.controllable)) <= tol.EXACT_KERNELS * scale
+    assert np.nanmax(np.abs(fast.reachable - slow.reachable)) <= tol.EXACT_KERNELS * scale
+    assert np.max(np.abs(fast.profile.b - slow.profile.b)) <= tol.EXACT_KERNELS * scale
+    assert fast.iterations == slow.iterations
+
+
+@pytest.mark.skipif(not stage_exact.HAVE_NUMBA, reason="numba not installed: the plain-Python kernels run anyway")
+def test_exact_plain_python_fallback_equals_compiled(circle100) -> None:
+    data = StageData.linear(circle100)
+    args = (data.Au, data.Ax, data.lo, data.hi, data.two_delta, data.x_upper, circle100.b_end)
+    K_jit, K_py = np.empty((data.N + 1, 2)), np.empty((data.N + 1, 2))
+    assert stage_exact._controllable(*args, K_jit) == -1
+    # py_func is the uncompiled Python function; its callees stay compiled, so also check one directly
+    assert stage_exact._controllable.py_func(*args, K_py) == -1
+    np.testing.assert_array_equal(K_jit, K_py)
+    a, b, c = np.empty(12), np.empty(12), np.empty(12)
+    m = stage_exact._fill(data.Au[3], data.Ax[3], data.lo[3], data.hi[3], data.two_delta[3], 0.0, 2.0, 0.1, 0.9,
+                          0.0, 1.0, a, b, c)  # fmt: skip
+    assert stage_exact._project(a, b, c, m) == stage_exact._project.py_func(a, b, c, m)
+
+
+def test_exact_backend_rejects_options(circle100) -> None:
+    with pytest.raises(ct.InvalidInputError):
+        ct.solve(circle100, "toppra-lp", solver="exact", tol_feas=1e-9)
+
+
+def test_exact_reports_infeasible_like_cvxpy(two_link, circle) -> None:
+    weak = two_link.with_limits(torque_limits=np.array([1.0, 1.0]))  # cannot even hold the arm up
+    problem = ct.Problem(weak, circle, 40)
+    with pytest.raises(ct.CvxtoppError) as exact_err:
+        ct.solve(problem, "toppra-lp", solver="exact")
+    with pytest.raises(ct.CvxtoppError) as cvx_err:
+        ct.solve(problem, "toppra-lp")
+    assert type(exact_err.value) is type(cvx_err.value)
+
+
+# ---------------------------------------------------------------------------------------------- CVXPY stage LPs
+def test_cvxpy_data_update_path_equals_dpp_resolve(circle100) -> None:
+    direct = ct.solve(circle100, "toppra-lp")
+    dpp = ct.solve(circle100, "toppra-lp", direct=False)
+    assert direct.solver_status == "Solved" and dpp.solver_status == "Solved"  # Clarabel's own status
+    assert direct.duration == pytest.approx(dpp.duration, rel=tol.FAST_PATH_DURATION_REL)
+    scale = _set_scale(dpp.controllable)
+    assert np.max(np.abs(direct.controllable - dpp.controllable)) <= tol.IPM_SETS * scale
+
+
+# ---------------------------------------------------------------------------------------------- SOCP
+@pytest.mark.parametrize("case", ["circle100", "arm6_vel_midpoint", "arm6_torque"])
+def test_direct_socp_equals_cvxpy_model(case: str, request) -> None:
+    problem = request.getfixturevalue(case)
+    direct = ct.solve(problem, "socp")
+    model = ct.solve(problem, "socp", socp_backend="cvxpy")
+    assert direct.status == "optimal" and direct.solver_status == "Solved"
+    assert direct.duration == pytest.approx(model.duration, rel=tol.FAST_PATH_DURATION_REL)
+    assert metrics.grid_violation(problem, direct.profile) <= tol.GRID_VIOLATION
+    # the global optimum is never slower than the greedy TOPP-RA profile
+    ra = ct.solve(problem, "toppra-lp", solver="exact", reachable=False)
+    assert direct.duration <= ra.duration * (1 + tol.SOCP_LE_RA_REL)
+
+
+def test_direct_socp_on_velocity_capped_arm6_is_solved() -> None:
+    """The case that ended "AlmostSolved" on most seeds before the scaled, pruned direct build."""
+    problem = ct.Problem(ct.Robot.arm6(), ct.JointPath.random_waypoints(6, seed=2), 300)
+    result = ct.solve(problem, "socp")
+    assert result.solver_status == "Solved" and result.status == "optimal"
+    assert metrics.grid_violation(problem, result.profile) <= tol.GRID_VIOLATION
+    on_cap = np.mean(result.profile.b[1:-1] >= problem.b_upper[1:-1] * (1 - 1e-6))
+    assert on_cap > 0.5  # the scenario really is dominated by the velocity cap
+
+
+def test_point_bounds_match_highs(arm6_vel_midpoint) -> None:
+    problem = arm6_vel_midpoint
+    rows = problem.rows
+    cap = 0.5 * (problem.b_upper[:-1] + problem.b_upper[1:])
+    b_lo, b_hi, a_lo, a_hi = point_bounds(rows.F, rows.G, rows.lo, rows.hi, cap)
+    for k in (0, 11, 40, problem.N - 1):
+        A = np.column_stack([rows.F[k], rows.G[k]])
+        A_ub, b_ub = np.vstack([A, -A]), np.concatenate([rows.hi[k], -rows.lo[k]])
+        bounds = [(None, None), (0.0, cap[k])]
+        for sign, ref in ((-1.0, b_hi[k]), (1.0, b_lo[k])):  # max b̂, min b̂
+            res = linprog([0.0, sign], A_ub=A_ub, b_ub=b_ub, bounds=bounds, method="highs")
+            assert res.status == 0 and sign * res.fun == pytest.approx(ref, abs=tol.EXACT_VS_HIGHS)
+        for sign, box in ((1.0, a_lo[k]), (-1.0, a_hi[k])):  # the a-box contains the true a-range
+            res = linprog([sign, 0.0], A_ub=A_ub, b_ub=b_ub, bounds=bounds, method="highs")
+            assert res.status == 0 and sign * res.fun >= sign * box - tol.EXACT_VS_HIGHS
+
+
+def test_pruned_rows_never_bind(arm6_torque) -> None:
+    """A dropped row side stays inside its bound at the optimum of the full CVXPY model."""
+    problem = arm6_torque
+    direct = DirectClarabelSocp(problem)
+    assert direct.rows_kept < direct.rows_total  # something was dropped
+    model = SocpModel(problem, "CLARABEL", solver_options={"socp_backend": "cvxpy"})
+    b, _ = model._solve_once("socp")
+    a = np.diff(b) / (2.0 * problem.delta)
+    values = problem.rows.value(a, problem.b_hat(b))
+    rows = problem.rows
+    w0, w1 = problem.weights
+    cap = w0 * problem.b_upper[:-1] + w1 * problem.b_upper[1:]
+    b_lo, b_hi, a_lo, a_hi = point_bounds(rows.F, rows.G, rows.lo, rows.hi, cap)
+    F, G = rows.F, rows.G
+    vmax = np.maximum(F * a_lo[:, None], F * a_hi[:, None]) + np.maximum(G * b_lo[:, None], G * b_hi[:, None])
+    dropped = vmax <= rows.hi - 1e-9
+    assert dropped.any()
+    assert np.all(values[dropped] <= rows.hi[dropped] + tol.GRID_VIOLATION)
+    assert np.all(values[dropped] <= vmax[dropped] + tol.GRID_VIOLATION)  # the box really bounds the row
