@@ -269,7 +269,15 @@ def solve_toppra_friction(problem: Problem, solver: str | None = None, **options
         if passes_run >= ccp_max_iter:
             break
         data = linearised_stage_data(problem, problem.b_hat(profile.b), ratios)
-        profile, K, _, stage = run_pass(data)
+        try:
+            profile, K, _, stage = run_pass(data)
+        except InfeasibleError as exc:
+            # cannot happen in exact arithmetic (the previous profile meets these rows); numerically it can
+            # at near-zero speeds: keep the best pass so far, which is feasible
+            converged = True
+            notes.append(f"friction pass {passes_run + 1} found its linearised sets empty ({exc}); stopped")
+            log.warning(notes[-1])
+            break
     if not converged:
         notes.append(f"friction passes hit the cap ({ccp_max_iter}) before |ΔT| ≤ {ccp_tol:g}·T")
         log.warning(notes[-1])
