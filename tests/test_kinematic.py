@@ -151,3 +151,21 @@ def test_cli_applies_limits_and_reports_friction_iterations(capsys) -> None:
     payload = json.loads(capsys.readouterr().out)
     assert payload["friction_iterations"] >= 2
     assert payload["grid_violation"] <= tol.GRID_VIOLATION
+
+
+def test_friction_with_kinematic_limits_and_moving_ends(random6) -> None:
+    """arm6 with its URDF velocity limits, |q̈| ≤ 4 rad/s², small Coulomb + viscous friction and ṡ ≠ 0 at both
+    ends: every limit holds when recomputed from (s, ṡ), and SOCP ≤ RA."""
+    arm = ct.Robot.arm6(acceleration_limits=ACC)
+    robot = arm.with_limits(coulomb=0.01 * arm.torque_scale, viscous=0.02 * arm.torque_scale)
+    problem = ct.Problem(robot, random6, 60, sd_start=0.05, sd_end=0.02)
+    results = {
+        m: ct.solve(problem, m, **({"reachable": False} if m == "toppra-lp" else {})) for m in ("socp", "toppra-lp")
+    }
+    for method, result in results.items():
+        assert result.friction_iterations >= 2, method
+        assert result.sd[0] == pytest.approx(0.05, abs=1e-12) and result.sd[-1] == pytest.approx(0.02, abs=1e-12)
+        assert recheck_torques(problem, result.s, result.sd) <= tol.FRICTION_RECHECK_REL, method
+        vel, acc = kinematic_excess(problem, result.s, result.sd)
+        assert vel <= tol.GRID_VIOLATION and acc <= tol.GRID_VIOLATION, method
+    assert results["socp"].duration <= results["toppra-lp"].duration * (1 + tol.SOCP_LE_RA_REL)
