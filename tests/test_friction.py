@@ -330,3 +330,28 @@ def test_friction_passes_agree_across_stage_backends(two_link_cases) -> None:
     exact = ct.solve(problem, "toppra-lp", solver="exact", reachable=False, ccp_max_iter=CCP_CAP)
     assert exact.duration == pytest.approx(results["toppra-lp"].duration, rel=tol.ORACLE_DURATION_REL)
     assert recheck_torques(problem, exact.s, exact.sd) <= tol.FRICTION_RECHECK_REL
+
+
+def test_socp_keeps_the_best_iterate_when_a_later_solve_fails(two_link, circle, monkeypatch) -> None:
+    """A solver failure after the first tangent solve returns the best (feasible) iterate, flagged inaccurate."""
+    from cvxtopp.errors import SolverError
+    from cvxtopp.formulations import socp as socp_module
+
+    problem = ct.Problem(two_link.with_limits(coulomb=FC, viscous=KV), circle, 40)
+    calls = {"n": 0}
+    original = socp_module.SocpModel._solve_once
+
+    def flaky(self, method):  # noqa: ANN001, ANN202
+        if self.alpha is not None:  # the tangent model (not the Coulomb-only start)
+            calls["n"] += 1
+            if calls["n"] == 3:
+                raise SolverError(method, self.solver, "NumericalError", detail="injected by the test")
+        return original(self, method)
+
+    monkeypatch.setattr(socp_module.SocpModel, "_solve_once", flaky)
+    result = ct.solve(problem, "socp")
+    assert result.status == "inaccurate"
+    assert result.friction_iterations == 2
+    assert any("injected by the test" in note for note in result.notes)
+    assert result.duration == pytest.approx(min(result.history), rel=1e-12)
+    assert recheck_torques(problem, result.s, result.sd) <= tol.FRICTION_RECHECK_REL

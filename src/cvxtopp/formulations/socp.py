@@ -483,20 +483,31 @@ class SocpModel:
         best_b, best_T = b_bar, np.inf
         for _ in range(ccp_max_iter):
             self._set_tangent(problem.b_hat(b_bar))
+            failed = ""
             for lowered in range(5 if not history else 1):
                 try:
                     b_bar, out = self._solve_once(method)
                     break
-                except InfeasibleError:
-                    # Only the first tangents can be infeasible (later ones contain the previous iterate):
-                    # the Coulomb-only optimum can be so fast that its tangents (≥ √ by √b̄/2 at b = 0) leave
-                    # no slow profile. Lower the linearisation point, as toppra_friction does, then give up.
-                    if history or lowered == 4:
+                except (InfeasibleError, SolverError) as exc:
+                    if history:
+                        # later tangents contain the previous iterate, so this is a numerical failure:
+                        # keep the best iterate (feasible) and say so
+                        failed = f"friction iteration {len(history) + 1} failed ({exc}); the best iterate is returned"
+                        break
+                    # Only the first tangents can be infeasible: the Coulomb-only optimum can be so fast that
+                    # its tangents (≥ √ by √b̄/2 at b = 0) leave no slow profile. Lower the linearisation
+                    # point, as toppra_friction does, then give up.
+                    if isinstance(exc, SolverError) or lowered == 4:
                         raise
                     b_bar = b_bar / 4.0
                     notes.append("first friction tangents infeasible; linearisation point ÷4")
                     log.info(notes[-1])
                     self._set_tangent(problem.b_hat(b_bar))
+            if failed:
+                notes.append(failed)
+                log.warning(failed)
+                inaccurate = True
+                break
             t_solve += out.seconds
             iters += out.iterations
             inaccurate |= out.inaccurate
