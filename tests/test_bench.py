@@ -105,7 +105,7 @@ def test_default_suite_contents() -> None:
 
 
 def test_bench_row_equals_cli_solve_json(tmp_path: Path, capsys) -> None:
-    frame, _ = runner.run_suite(_tiny(), tmp_path, peers=False, progress=False)
+    frame, _ = runner.run_suite(_tiny(), tmp_path, peers=False, progress=False, warm=False)
     for method in ("socp", "toppra-lp"):
         row = frame[(frame["method"] == method) & (frame["smoother"] == "none")].iloc[0]
         code = cli.main(
@@ -145,7 +145,7 @@ def test_failure_becomes_a_row_and_the_suite_goes_on(tmp_path: Path) -> None:
         peers=False,
     )
     fine = suites.replace(weak, name="fine", torque_scale=1.0)
-    frame, _ = runner.run_suite(suites.Suite("f", (weak, fine)), tmp_path, peers=False, progress=False)
+    frame, _ = runner.run_suite(suites.Suite("f", (weak, fine)), tmp_path, peers=False, progress=False, warm=False)
     bad = frame[frame["scenario"] == "weak"]
     assert len(bad) == len(runner.plan_unit(weak, 30, runner.capabilities(False))) >= 2
     assert set(bad["status"]) <= {"infeasible", "solver_error"} and bad["error"].str.len().min() > 0
@@ -210,8 +210,8 @@ def test_report_files_and_parallel_equals_serial(tmp_path: Path) -> None:
             ),
         ),
     )
-    serial, _ = runner.run_suite(suite, tmp_path / "a", peers=False, progress=False)
-    parallel, _ = runner.run_suite(suite, tmp_path / "b", peers=False, jobs=2, progress=False)
+    serial, _ = runner.run_suite(suite, tmp_path / "a", peers=False, progress=False, warm=False)
+    parallel, _ = runner.run_suite(suite, tmp_path / "b", peers=False, jobs=2, progress=False, warm=False)
     key = ["scenario", "N", "method", "smoother", "solver"]
     a, b = serial.sort_values(key).reset_index(drop=True), parallel.sort_values(key).reset_index(drop=True)
     assert a[key].equals(b[key])

@@ -437,11 +437,24 @@ def _fig_gap(gaps: pd.DataFrame, path: Path, title: str) -> str | None:
         return None
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7.5, 4.2))
+    data = data[[c for c in data.columns if not c.startswith("socp [")]]  # solver precision: see the solver table
+    markers = ("o", "s", "^", "D", "v", "x", "+")
+    styles = ("-", "--", ":", "-.")
     for i, col in enumerate(data.columns):
         series = data[col].dropna()
         if series.empty:
             continue
-        ax.loglog(series.index, 100.0 * series.to_numpy(), marker="o", color=f"C{i}", lw=1.3, label=col)
+        ax.loglog(
+            series.index,
+            100.0 * series.to_numpy(),
+            marker=markers[i % len(markers)],
+            ls=styles[i % len(styles)],
+            ms=9 - i,
+            mfc="none",
+            color=f"C{i}",
+            lw=1.3,
+            label=col,
+        )
     ax.set_xlabel("grid size N [intervals]")
     ax.set_ylabel("gap T / T_socp − 1 [%]")
     ax.set_title(title)
@@ -623,7 +636,6 @@ _MAIN_COLS = [
 
 def _main_table(unit: pd.DataFrame) -> pd.DataFrame:
     t = unit.assign(run=unit.apply(_label, axis=1))
-    t = t.assign(status=[s if not e else f"{s}: {e[:80]}" for s, e in zip(t["status"], t["error"], strict=True)])
     t = t[_MAIN_COLS].copy()
     for col in ("duration",):
         t[col] = t[col].map(lambda v: _fmt(v, ".6f"))
@@ -633,6 +645,40 @@ def _main_table(unit: pd.DataFrame) -> pd.DataFrame:
     for col in ("build_time_s", "solve_time_s", "total_time_s"):
         t[col] = t[col].map(lambda v: _fmt(v, ".4f"))
     return t
+
+
+def _summary_table(frame: pd.DataFrame) -> pd.DataFrame:
+    """One line per run kind (method + smoother + solver) over every scenario and N."""
+    t = frame.assign(run=frame.apply(_label, axis=1)) if not frame.empty else frame
+    out = []
+    for run, grp in t.groupby("run", sort=False):
+        ok = _ok(grp)
+        out.append(
+            {
+                "run": run,
+                "runs": len(grp),
+                "optimal": int((grp["status"] == "optimal").sum()),
+                "inaccurate": int((grp["status"] == "inaccurate").sum()),
+                "failed": int((~grp["status"].isin(OK_STATUSES)).sum()),
+                "gap median": _pct(ok["gap"].median(), 4) if not ok.empty else "–",
+                "gap worst": _pct(ok["gap"].max(), 4) if not ok.empty else "–",
+                "torque_jump median": _fmt(ok["torque_jump"].median(), ".3g") if not ok.empty else "–",
+                "grid_violation worst": _fmt(ok["grid_violation"].max(), ".2g") if not ok.empty else "–",
+                "continuous_violation median": _fmt(ok["continuous_violation"].median(), ".3g")
+                if not ok.empty
+                else "–",
+                "total_time_s median": _fmt(ok["total_time_s"].median(), ".4g") if not ok.empty else "–",
+            }
+        )
+    return pd.DataFrame(out)
+
+
+def _failure_table(frame: pd.DataFrame) -> pd.DataFrame:
+    bad = frame[~frame["status"].isin(OK_STATUSES)]
+    if bad.empty:
+        return bad
+    bad = bad.assign(run=bad.apply(_label, axis=1))
+    return bad[["scenario", "N", "run", "status", "error"]]
 
 
 # ----------------------------------------------------------------------------- findings
@@ -847,7 +893,13 @@ def rebuild_report(csv_path: str | Path, out: str | Path | None = None) -> Path:
     if not gaps.empty:
         got = _fig_gap(gaps, figs / "gap_vs_n.png", f"Gap to the SOCP optimum against N — {rt_scenario}")
         if got:
-            written.append((got, "T/T_socp − 1 against N (log–log; only positive gaps can be shown)."))
+            written.append(
+                (
+                    got,
+                    "T/T_socp − 1 against N (log–log; only positive gaps can be shown; overlapping lines are the same"
+                    " discrete problem solved by different codes).",
+                )
+            )
     if not trade.empty:
         got = _fig_tradeoff(trade, figs / "smoothing_tradeoff.png", "Smoothing: duration penalty vs torque jump")
         if got:
@@ -976,6 +1028,17 @@ def _markdown(
             "",
             _md_table(t),
         ]
+
+    lines += ["## Summary over all scenarios", ""]
+    lines += [
+        "Each line aggregates one kind of run over every scenario and grid size (medians and worst cases of the"
+        " solved runs).",
+        "",
+        _md_table(_summary_table(frame)),
+    ]
+    failures = _failure_table(frame)
+    if not failures.empty:
+        lines += ["## Failed runs", "", _md_table(failures)]
 
     lines += ["## Results per scenario", ""]
     scn_info = {d.get("name"): d for d in info.get("scenarios", [])}  # type: ignore[union-attr]

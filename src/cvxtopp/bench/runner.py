@@ -65,6 +65,7 @@ __all__ = [
     "PEERS",
     "RESULTS_CSV",
     "PROFILE_DIR",
+    "warm_up",
 ]
 
 RESULTS_CSV = "results.csv"
@@ -547,10 +548,51 @@ def _smooth_socp_delta(results: dict[str, Result]) -> tuple[float, str]:
     return 0.1, "the fallback 0.1 (no improved-bezier row)"
 
 
+def warm_up(caps: Capabilities) -> float:
+    """Run every planned kind of task once on a tiny problem (circle, N = 20) and discard the results.
+
+    The first call of a solver in a process pays for imports, compilation and caches; without this the first
+    unit's runtimes would carry that cost and bend the runtime-vs-N slopes. Returns the time spent [s].
+    """
+    from ..api import solve
+
+    t0 = time.perf_counter()
+    scn = Scenario("warm-up", "two-link", "circle", grids=(20,), solvers=("all",))
+    try:
+        robot = build_robot(scn)
+        problem = Problem(robot, build_path(scn, robot), 20)
+    except Exception:  # noqa: BLE001 - warm-up only
+        return time.perf_counter() - t0
+    results: dict[str, Result] = {}
+    for task in plan_unit(scn, 20, caps):
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                if task.kind == "solve":
+                    options: dict[str, object] = {"reachable": False} if task.method == "toppra-lp" else {}
+                    if task.method == "smooth-socp":
+                        options["max_jump"] = 0.1
+                    results[task.key] = solve(problem, task.method, solver=task.solver, **options)
+                elif task.kind == "smooth" and task.base in results:
+                    from ..smoothing import smooth
+
+                    smooth(results[task.base], method=task.smoother)
+                elif task.kind == "peer":
+                    _peer_result(problem, task.method)
+        except Exception:  # noqa: BLE001, S112 - warm-up only
+            continue
+    return time.perf_counter() - t0
+
+
+def _worker_init(caps: Capabilities, warm: bool) -> None:  # pragma: no cover - runs in a child process
+    logging.getLogger("cvxtopp.formulations").setLevel(logging.ERROR)
+    if warm:
+        warm_up(caps)
+
+
 def _unit_worker(
     scenario: Scenario, N: int, caps: Capabilities, dt: float, out: str
 ) -> list[dict[str, object]]:  # pragma: no cover - runs in a child process
-    logging.getLogger("cvxtopp.formulations").setLevel(logging.ERROR)
     return run_unit(scenario, N, caps, dt=dt, out=Path(out))
 
 
@@ -639,8 +681,13 @@ def run_suite(
     peers: bool = True,
     jobs: int = 1,
     progress: bool = True,
+    warm: bool = True,
 ) -> tuple[pd.DataFrame, list[str]]:
-    """Run ``suite``, appending rows to ``out/results.csv``; returns (rows, notices)."""
+    """Run ``suite``, appending rows to ``out/results.csv``; returns (rows, notices).
+
+    ``warm`` runs :func:`warm_up` first (in every worker process with ``jobs`` > 1) so that runtimes exclude
+    first-call costs.
+    """
     from tqdm import tqdm
     from tqdm.contrib.logging import logging_redirect_tqdm
 
@@ -668,10 +715,12 @@ def run_suite(
     try:
         with logging_redirect_tqdm():
             if jobs <= 1:
+                if warm:
+                    warm_up(caps)
                 for scn, N in units:
                     run_unit(scn, N, caps, dt=suite.dt, out=out, on_row=on_row)
             else:
-                with ProcessPoolExecutor(max_workers=jobs) as pool:
+                with ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init, initargs=(caps, warm)) as pool:
                     futures = [pool.submit(_unit_worker, scn, N, caps, suite.dt, str(out)) for scn, N in units]
                     for fut in as_completed(futures):
                         for row in fut.result():

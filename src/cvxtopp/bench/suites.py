@@ -9,6 +9,8 @@ every method × smoother × solver it lists (see :mod:`cvxtopp.bench.runner`). T
   (torque limits only; its URDF velocity limits are removed so that the runs exercise the dynamics rows); two of
   them again *with* the URDF velocity limits (3.15 rad/s), where the SOCP is known to end "inaccurate"; and,
   when example-robot-data is installed, UR5 and Panda scenarios with their URDF torque and velocity limits.
+  The solvers other than Clarabel (SCS: ≈ 40 s per 6-DoF SOCP at N = 500) run on the first seed(s) of each
+  group only, so that the suite stays under 20 minutes.
 * ``quick`` — a smoke test for CI (< 2 min on two cores): the circle at N ∈ {100, 250}, one arm6 path.
 
 Suite files
@@ -254,6 +256,7 @@ def _default_suite() -> Suite:
             f"random:{seed}",
             grids=(500,),
             velocity_limits="none",
+            solvers=("all",) if seed <= 2 else ("CLARABEL",),
             description="shipped 6-DoF arm, 6 random waypoints, torque limits only",
         )
         for seed in range(1, 9)
@@ -265,6 +268,7 @@ def _default_suite() -> Suite:
             f"random:{seed}",
             grids=(500,),
             velocity_limits="robot",
+            solvers=("all",) if seed == 1 else ("CLARABEL",),
             description="shipped 6-DoF arm, random waypoints, torque + URDF velocity limits 3.15 rad/s",
         )
         for seed in (1, 2)
@@ -276,6 +280,7 @@ def _default_suite() -> Suite:
             f"random:{seed}",
             grids=(500,),
             velocity_limits="robot",
+            solvers=("all",) if seed == 1 else ("CLARABEL",),
             description=f"example-robot-data {name}{locked}, random waypoints, URDF torque + velocity limits",
         )
         for name, locked in (("ur5", ""), ("panda", " (fingers locked)"))

@@ -1,0 +1,353 @@
+"""Peer benchmark: cvxtopp's socp / toppra-lp (CVXPY+Clarabel) / toppra-lp (exact) against toppra and copp-py.
+
+One process, one robot, one path, one grid and the same torque limits for every tool; end to end (each tool
+computes its own path-projected dynamics from the same q(s), then builds and solves); best of ``--repeats``
+runs (default 5) per tool and grid, so the ratios are measured side by side on the same machine and load.
+
+Usage::
+
+    python benchmarks/peers.py                    # N ∈ {100, 1000, 10000}, writes reports/performance.md + figure
+    python benchmarks/peers.py --grids 100 1000 --repeats 3 --out /tmp/perf
+
+Robot: UR5 from example-robot-data (``pip install 'cvxtopp[robots]'``) with its URDF effort limits, else the
+shipped 6-DoF ``arm6`` URDF; velocity limits off (torque only) so that every tool solves the same problem.
+Path: ``JointPath.random_waypoints(6, seed=1)`` (6 waypoints, cubic spline, s ∈ [0, 1]). Peers that are not
+installed (``pip install 'cvxtopp[peers]'``) are skipped with a note.
+
+What each row times:
+
+* ``cvxtopp socp`` — ``Problem(...)`` (pinocchio coefficients) + ``solve(problem, "socp")``;
+* ``cvxtopp toppra-lp (CLARABEL)`` / ``(exact)`` — the same with ``reachable=False`` (toppra and copp compute
+  the controllable sets and the greedy pass only);
+* ``toppra seidel`` — ``JointTorqueConstraint`` (pinocchio RNEA callback) + ``TOPPRA(...,
+  solver_wrapper="seidel").compute_parameterization``;
+* ``copp topp2_ra`` / ``copp copp2_socp`` — ``Robot`` + ``set_q`` (our samples) + ``add_torque_limits``
+  (pinocchio RNEA callback) + solve. copp's TOPP2 rows hold at both ends of each interval, so its durations
+  differ slightly from the collocation tools'.
+
+The exact backend's numba kernels are compiled (or loaded from cache) by a warm-up run before timing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import logging
+import os
+import platform
+import sys
+import time
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from importlib.metadata import PackageNotFoundError, distribution, version
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+import cvxtopp as ct
+from cvxtopp.trajectory import atomic_write_text
+
+log = logging.getLogger("cvxtopp.benchmarks.peers")
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+# ---------------------------------------------------------------------------------------------- set-up
+def load_robot() -> ct.Robot:
+    """UR5 (example-robot-data, URDF effort limits) when installed, else the shipped arm6; torque only."""
+    try:
+        dist = distribution("example-robot-data")
+        for rel in ("cmeel.prefix/share/example-robot-data/robots", "share/example-robot-data/robots"):
+            urdf = Path(str(dist.locate_file(rel))) / "ur_description/urdf/ur5_robot.urdf"
+            if urdf.is_file():
+                model = pin.buildModelFromUrdf(str(urdf))
+                return ct.Robot.create(model, np.asarray(model.effortLimit, dtype=float), name="ur5")
+    except PackageNotFoundError:
+        pass
+    return ct.Robot.arm6(velocity_limits=np.inf)
+
+
+def toppra_path(path: ct.JointPath):  # noqa: ANN201 - a toppra AbstractGeometricPath
+    """Our JointPath seen through toppra's geometric-path interface (same q(s), q′(s), q″(s))."""
+    import toppra
+
+    class Wrapped(toppra.interpolator.AbstractGeometricPath):
+        def __call__(self, ss, order=0):  # noqa: ANN001, ANN204
+            scalar = np.isscalar(ss)
+            out = path.evaluate(np.atleast_1d(np.asarray(ss, dtype=float)), order)
+            return out[0] if scalar else out
+
+        @property
+        def dof(self) -> int:
+            return path.dof
+
+        @property
+        def path_interval(self) -> np.ndarray:
+            return np.array([path.s_start, path.s_end])
+
+    return Wrapped()
+
+
+@dataclass(frozen=True)
+class Run:
+    """One timed end-to-end run: seconds and the duration T [s] of the profile it returned."""
+
+    seconds: float
+    duration: float
+    status: str
+
+
+def _duration(s: np.ndarray, b: np.ndarray) -> float:
+    return ct.Profile.from_b(s, np.maximum(b, 0.0)).duration
+
+
+def run_ours(robot: ct.Robot, path: ct.JointPath, N: int, method: str, solver: str | None) -> Run:
+    t0 = time.perf_counter()
+    problem = ct.Problem(robot, path, N)
+    options = {"reachable": False} if method == "toppra-lp" else {}
+    result = ct.solve(problem, method, solver=solver, **options)
+    return Run(time.perf_counter() - t0, result.duration, result.solver_status)
+
+
+def run_toppra(robot: ct.Robot, path: ct.JointPath, N: int) -> Run:
+    import toppra.algorithm as algo
+    import toppra.constraint as constraint
+
+    t0 = time.perf_counter()
+    model, data = robot.model, robot.model.createData()
+    limits = np.stack([robot.torque_lower, robot.torque_upper], axis=1)
+    torque = constraint.JointTorqueConstraint(
+        lambda q, v, a: pin.rnea(model, data, q, v, a),
+        limits,
+        np.zeros(robot.dof),
+        discretization_scheme=constraint.DiscretizationType.Collocation,
+    )
+    grid = np.linspace(path.s_start, path.s_end, N + 1)
+    instance = algo.TOPPRA([torque], toppra_path(path), gridpoints=grid, solver_wrapper="seidel")
+    _, sd, _ = instance.compute_parameterization(0.0, 0.0)
+    seconds = time.perf_counter() - t0
+    if sd is None:
+        return Run(seconds, float("nan"), "failed")
+    return Run(seconds, _duration(grid, np.asarray(sd, dtype=float) ** 2), "ok")
+
+
+def _copp_robot(robot: ct.Robot, path: ct.JointPath, grid: np.ndarray):  # noqa: ANN202
+    import copp_py as copp
+
+    model, data = robot.model, robot.model.createData()
+    crobot = copp.Robot(robot.dof, inverse_dynamics=lambda q, dq, ddq: pin.rnea(model, data, q, dq, ddq))
+    crobot.append_s(grid)
+    crobot.set_q(path.q(grid), path.dq(grid), path.ddq(grid), 0)
+    crobot.add_torque_limits(robot.torque_upper, robot.torque_lower, start_idx_s=0)
+    return crobot
+
+
+def run_copp_ra(robot: ct.Robot, path: ct.JointPath, N: int) -> Run:
+    import copp_py as copp
+
+    t0 = time.perf_counter()
+    grid = np.linspace(path.s_start, path.s_end, N + 1)
+    crobot = _copp_robot(robot, path, grid)
+    prob = copp.solver.topp2_ra.Problem(crobot.constraints, idx_s_interval=(0, N), a_boundary=(0.0, 0.0))
+    b = np.asarray(copp.solver.topp2_ra.solve(prob), dtype=float)
+    return Run(time.perf_counter() - t0, _duration(grid, b), "ok")
+
+
+def run_copp_socp(robot: ct.Robot, path: ct.JointPath, N: int) -> Run:
+    import copp_py as copp
+
+    t0 = time.perf_counter()
+    grid = np.linspace(path.s_start, path.s_end, N + 1)
+    crobot = _copp_robot(robot, path, grid)
+    prob = copp.solver.copp2_socp.Problem(
+        crobot, [copp.objective.Time(1.0)], idx_s_interval=(0, N), a_boundary=(0.0, 0.0)
+    )
+    res = copp.solver.copp2_socp.solve_expert(prob)
+    seconds = time.perf_counter() - t0
+    status = str(res.solver_status).split(".")[-1]
+    if res.a is None:
+        return Run(seconds, float("nan"), status)
+    return Run(seconds, _duration(grid, np.asarray(res.a, dtype=float)), status)
+
+
+def _importable(module: str) -> bool:
+    try:
+        __import__(module)
+    except ImportError:
+        return False
+    return True
+
+
+Tool = Callable[[ct.Robot, ct.JointPath, int], Run]
+
+
+def tools() -> tuple[dict[str, Tool], list[str]]:
+    """The tools to time (name → runner) and notes on the skipped ones."""
+    found: dict[str, Tool] = {
+        "cvxtopp socp": lambda r, p, n: run_ours(r, p, n, "socp", None),
+        "cvxtopp toppra-lp (CLARABEL)": lambda r, p, n: run_ours(r, p, n, "toppra-lp", None),
+        "cvxtopp toppra-lp (exact)": lambda r, p, n: run_ours(r, p, n, "toppra-lp", "exact"),
+    }
+    notes = []
+    if _importable("toppra"):
+        found["toppra seidel"] = run_toppra
+    else:
+        notes.append("toppra is not installed (pip install 'cvxtopp[peers]'): skipped")
+    if _importable("copp_py"):
+        found["copp topp2_ra"] = run_copp_ra
+        found["copp copp2_socp"] = run_copp_socp
+    else:
+        notes.append("copp-py is not installed (pip install 'cvxtopp[peers]'): skipped")
+    return found, notes
+
+
+# ---------------------------------------------------------------------------------------------- measuring
+def measure(grids: list[int], repeats: int, skip: dict[str, int]) -> tuple[dict, list[str], str]:
+    """Best-of-``repeats`` seconds and the duration per (tool, N); notes; robot name."""
+    robot = load_robot()
+    path = ct.JointPath.random_waypoints(robot.dof, seed=1)
+    found, notes = tools()
+    run_ours(robot, path, 50, "toppra-lp", "exact")  # compile / load the numba kernels
+    table: dict[tuple[str, int], tuple[float, float, str]] = {}
+    for N in grids:
+        for name, tool in found.items():
+            if N > skip.get(name, sys.maxsize):
+                notes.append(f"{name} at N={N}: skipped (--max-n)")
+                continue
+            best, run = np.inf, None
+            for _ in range(repeats):
+                gc.collect()
+                try:
+                    run = tool(robot, path, N)
+                except Exception as exc:  # noqa: BLE001 - a peer failure is a row, not a crash
+                    notes.append(f"{name} at N={N}: {type(exc).__name__}: {exc}")
+                    run = None
+                    break
+                best = min(best, run.seconds)
+            if run is not None:
+                table[(name, N)] = (best, run.duration, run.status)
+                log.info("%-30s N=%6d  %.4f s  T=%.9f  %s", name, N, best, run.duration, run.status)
+    return table, notes, robot.name
+
+
+def exponent(table: dict, name: str, n0: int, n1: int) -> float:
+    """Fitted log-log slope of time between N = n0 and N = n1 (NaN when a point is missing)."""
+    if (name, n0) not in table or (name, n1) not in table:
+        return float("nan")
+    return float(np.log(table[(name, n1)][0] / table[(name, n0)][0]) / np.log(n1 / n0))
+
+
+# ---------------------------------------------------------------------------------------------- report
+RATIOS = (
+    ("cvxtopp socp", "copp copp2_socp", 0.5),
+    ("cvxtopp toppra-lp (exact)", "toppra seidel", 1.0),
+    ("cvxtopp toppra-lp (exact)", "copp topp2_ra", None),
+    ("cvxtopp toppra-lp (CLARABEL)", "toppra seidel", None),
+)
+
+
+def figure(table: dict, grids: list[int], out: Path, robot: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    names = sorted({name for name, _ in table})
+    for name in names:
+        ns = [n for n in grids if (name, n) in table]
+        ax.loglog(ns, [table[(name, n)][0] for n in ns], marker="o", label=name)
+    ax.set_xlabel("grid intervals N")
+    ax.set_ylabel("end-to-end time, best of runs [s]")
+    ax.set_title(f"{robot}, random 6-waypoint path, torque limits")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+
+
+def _versions() -> str:
+    out = []
+    for dist_name in ("cvxtopp", "cvxpy", "clarabel", "pin", "numba", "toppra", "copp-py", "example-robot-data"):
+        try:
+            out.append(f"{dist_name} {version(dist_name)}")
+        except PackageNotFoundError:
+            out.append(f"{dist_name} (not installed)")
+    return ", ".join(out)
+
+
+def report(table: dict, grids: list[int], repeats: int, notes: list[str], robot: str, out_dir: Path) -> Path:
+    names = list(dict.fromkeys(name for name, _ in table))
+    lines = [
+        "# Performance: cvxtopp against toppra and copp-py",
+        "",
+        f"Written by `python benchmarks/peers.py` on {datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC "
+        f"({platform.processor() or platform.machine()}, {os.cpu_count()} logical CPUs, "
+        f"load average {', '.join(f'{x:.2f}' for x in os.getloadavg())} at the end).",
+        "",
+        f"Robot **{robot}** (URDF effort limits, velocity limits off), path `JointPath.random_waypoints(6, seed=1)`,",
+        f"uniform collocation grid, ṡ(0) = ṡ(T) = 0. End to end (dynamics coefficients + build + solve), best of "
+        f"{repeats} runs, every tool in the same process, one after the other. Versions: {_versions()}.",
+        "",
+        "## End-to-end time [ms] (best of runs)",
+        "",
+        "| tool | " + " | ".join(f"N = {n}" for n in grids) + " | exponent 1000→10000 |",
+        "|---" * (len(grids) + 2) + "|",
+    ]
+    for name in names:
+        cells = [f"{1e3 * table[(name, n)][0]:.2f}" if (name, n) in table else "—" for n in grids]
+        lines.append(f"| {name} | " + " | ".join(cells) + f" | {exponent(table, name, 1000, 10000):.3f} |")
+    lines += ["", "## Ratios (same run)", "", "| ratio | " + " | ".join(f"N = {n}" for n in grids) + " | target |"]
+    lines.append("|---" * (len(grids) + 2) + "|")
+    for ours, peer, target in RATIOS:
+        cells = []
+        for n in grids:
+            if (ours, n) in table and (peer, n) in table:
+                cells.append(f"{table[(ours, n)][0] / table[(peer, n)][0]:.3f}")
+            else:
+                cells.append("—")
+        lines.append(f"| {ours} / {peer} | " + " | ".join(cells) + f" | {'≤ ' + str(target) if target else ''} |")
+    lines += ["", "## Durations T [s] of the returned profiles", ""]
+    lines.append("| tool | " + " | ".join(f"N = {n}" for n in grids) + " |")
+    lines.append("|---" * (len(grids) + 1) + "|")
+    for name in names:
+        cells = [f"{table[(name, n)][1]:.9f}" if (name, n) in table else "—" for n in grids]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        "![end-to-end time vs N](performance.png)",
+        "",
+        "Exponents are the log-log slope of the best time between N = 1000 and N = 10000.",
+    ]
+    if notes:
+        lines += ["", "## Notes", ""] + [f"- {n}" for n in notes]
+    out_dir.mkdir(parents=True, exist_ok=True)
+    figure(table, grids, out_dir / "performance.png", robot)
+    target = out_dir / "performance.md"
+    atomic_write_text(target, "\n".join(lines) + "\n")
+    return target
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--grids", type=int, nargs="+", default=[100, 1000, 10000])
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--out", type=Path, default=REPO / "reports")
+    parser.add_argument("--max-n", action="append", default=[], metavar="TOOL=N", help="skip TOOL above N")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+    logging.getLogger("toppra").setLevel(logging.ERROR)
+    skip = {k: int(v) for k, v in (item.rsplit("=", 1) for item in args.max_n)}
+    table, notes, robot = measure(args.grids, args.repeats, skip)
+    target = report(table, args.grids, args.repeats, notes, robot, args.out)
+    print(target)  # noqa: T201 - a script, not the library
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
