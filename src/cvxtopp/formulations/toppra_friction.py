@@ -18,8 +18,11 @@ is contained in the true one (an inner approximation):
   interval a chord lies *above* √.
 
 Both approximations are exact at b̂ = c, so the previous pass's profile satisfies the next pass's rows:
-passes after the first are never infeasible, and the greedy profile of every pass is feasible for the
-true rows (checked after each pass with :meth:`ConstraintRows.violation`). Passes stop when
+passes after the first are never infeasible in exact arithmetic (numerically, an empty set stops the
+passes and keeps the best one), and the greedy profile of every pass is feasible for the true rows
+(checked after each pass with :meth:`ConstraintRows.violation`; a pass that fails the check is discarded).
+The controllable and reachable sets in the Result are those of the returned pass's linearised rows, an
+inner approximation of the true sets. Passes stop when
 |ΔT| ≤ ``ccp_tol``·T, when T stops decreasing (the greedy pass is not an optimiser, and below ~1e-9 the LP
 tolerance dominates), or after ``ccp_max_iter`` passes; the shortest pass is returned.
 
