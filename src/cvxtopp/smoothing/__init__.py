@@ -119,15 +119,7 @@ def _run_bezier(result: Result, name: str, improved: bool, options: dict[str, ob
         raise InfeasibleError(
             f"{name}: the smoothed profile violates the limits by {after:.3g} (input {before:.3g}); not returned"
         )
-    smoothed = sum(1 for w in windows if w.curve is not None)
-    resolved = sum(1 for w in windows if w.resolved is not None)
-    summary = f"{name}: {len(windows)} switch(es) found, {smoothed} smoothed by the curve"
-    if resolved:
-        summary += f", {resolved} re-solved locally"
-    kept = len(windows) - smoothed - resolved
-    if kept:
-        summary += f", {kept} kept as they were"
-    all_notes = (*result.notes, *((summary,) if windows else ()), *notes)
+    all_notes = (*result.notes, *notes)
     settings = dict(result.settings)
     settings["smoothing"] = {
         "mse_tolerance": opts.mse_tolerance,

@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import logging
 import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -495,6 +496,12 @@ def smooth_profile(
     for j, sw in enumerate(switches):
         lo_lim = 0 if j == 0 else (switches[j - 1].last + sw.first + 1) // 2
         hi_lim = N if j == len(switches) - 1 else (sw.last + switches[j + 1].first) // 2
+        inside = [w for w in windows if w.resolved is not None and w.nodes[0] < sw.first and sw.last < w.nodes[1]]
+        if inside:
+            notes.append(
+                f"{name}: switch at s={sw.s:.4g} ({sw.kind}): inside the re-solved window of s={inside[0].switch.s:.4g}"
+            )
+            continue
         sd = np.sqrt(b)
         left = fit_side(s, sd, sw.first, -1, lo_lim, tolerance=tolerance, min_points=opts.min_points)
         right = fit_side(s, sd, sw.last, +1, hi_lim, tolerance=tolerance, min_points=opts.min_points)
@@ -512,7 +519,14 @@ def smooth_profile(
         if window.repair:
             notes.append(f"{name}: {where}: {window.repair}")
             log.info(notes[-1])
-    return Profile.from_b(s, b), tuple(windows), tuple(notes)
+    counts = {
+        "smoothed by the curve": sum(1 for w in windows if w.curve is not None),
+        "re-solved locally": sum(1 for w in windows if w.resolved is not None),
+        "inside a re-solved window": len(switches) - len(windows),
+        "kept as they were": sum(1 for w in windows if w.curve is None and w.resolved is None),
+    }
+    summary = f"{name}: {len(switches)} switch(es) found: " + ", ".join(f"{v} {k}" for k, v in counts.items() if v)
+    return Profile.from_b(s, b), tuple(windows), (summary, *notes)
 
 
 def _smooth_one(
@@ -560,9 +574,17 @@ def _smooth_one(
     if opts.local_resolve:
         N = s.shape[0] - 1
         centre, half = 0.5 * (full[0] + full[1]), 0.5 * (full[1] - full[0])
-        for grow in LOCAL_GROWTH:
-            i0 = int(max(0, np.floor(centre - grow * half)))
-            i2 = int(min(N, np.ceil(centre + grow * half)))
+        spans = [
+            (int(max(0, np.floor(centre - g * half))), int(min(N, np.ceil(centre + g * half))), f"window x{g:g}")
+            for g in LOCAL_GROWTH
+        ]
+        # last resort: from the previous window's start (or the path start) to the path end. A notch
+        # (min-to-max switch) of a time-optimal profile sits on the maximum velocity curve between a decelerating
+        # arc that ends there (the boundary of the controllable set) and the fastest arc that starts there; both
+        # are forced, so a jump-free profile must leave the original before the previous peak and may rejoin it
+        # only after the next one — in practice the rest of the path.
+        spans.append((previous[-1].nodes[0] if previous else 0, N, "from the previous window to the path end"))
+        for i0, i2, how in spans:
             absorbed = [w for w in previous if w.nodes[1] > i0]
             if absorbed:  # never start inside an earlier window: take it in whole
                 i0 = min(i0, *(w.nodes[0] for w in absorbed))
@@ -580,7 +602,7 @@ def _smooth_one(
                     full_left,
                     full_right,
                     None,
-                    f"no Bezier window met the limits; nodes {i0}-{i2} (window x{grow:g}"
+                    f"no Bezier window met the limits; nodes {i0}-{i2} ({how}"
                     + (f", taking in the window at s={absorbed[0].switch.s:.4g}" if absorbed else "")
                     + f") re-solved locally by smooth-SOCP with δ={delta:g}",
                     viol,
@@ -650,7 +672,9 @@ def _local_resolve(problem: Problem, b: np.ndarray, i0: int, i2: int, delta: flo
         cons.append(model.b[i2 - lo] == b[i2])
     local = cp.Problem(model.cvx.objective, cons)
     try:
-        local.solve(solver="CLARABEL")
+        with warnings.catch_warnings():  # an inaccurate solve is judged by the window check, not trusted
+            warnings.simplefilter("ignore")
+            local.solve(solver="CLARABEL")
     except cp.error.SolverError:
         return None
     if local.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or model.b.value is None:

@@ -14,12 +14,13 @@ Rule (documented, scale free):
    local median is ≈ 1 and it never counts.
 3. **Clusters.** Candidates at most ``merge_gap`` nodes apart form one switch (a spike or a short chatter
    at a switch is one discontinuity in the sense of the seed: one window smooths it).
-4. **Discontinuity, not a kink.** A cluster counts only when its largest |Δa| is ≥ ``edge_ratio`` times the
-   larger |Δa| just outside it (nodes first−1 and last+1). Where s̈ is continuous but steep — a *kink*,
-   where the binding joint changes and ds̈/ds jumps — the differences next to the cluster are as large as
-   inside it, |Δa_k| ≤ Lip(a)·Δ_k is O(Δ), and it halves when N doubles: it is not a switch. (A kink
-   between two maximum-acceleration arcs cannot be smoothed from below anyway: no admissible curve that
-   leaves a maximum-acceleration arc can rejoin it.)
+4. **Discontinuity, not a kink.** A cluster counts only when its largest |Δa_k| is ≥ ``edge_ratio`` times
+   the larger of |Δa_{k−2}| and |Δa_{k+2}|, two nodes either side of it. A true switch changes s̈ within one
+   interval (or two, when the switch falls inside an interval and that interval's s̈ is in between), so two
+   nodes away the differences are small again. Where s̈ is continuous but steep — a *kink*, where the binding
+   joint changes and ds̈/ds jumps — the differences decay over many nodes, |Δa_k| ≤ Lip(a)·Δ_k is O(Δ) and
+   halves when N doubles: it is not a switch. (A kink between two maximum-acceleration arcs cannot be
+   smoothed from below anyway: no admissible curve that leaves a maximum-acceleration arc can rejoin it.)
 
 A switch is ``"max-to-min"`` when s̈ falls across it (a peak of ṡ: the seed's case), ``"min-to-max"`` when
 it rises (a notch of ṡ), and ``"spike"`` when its cluster holds candidate jumps of both signs (a short
@@ -56,7 +57,7 @@ class SwitchRule:
     merge_gap : int
         Candidates at most this many nodes apart are merged into one switch [grid nodes].
     edge_ratio : float
-        Minimum ratio of a cluster's largest |Δa| to the |Δa| just outside it (dimensionless), ≥ 1.
+        Minimum ratio of a cluster's largest |Δa| to the |Δa| two nodes either side of it (dimensionless), ≥ 1.
     """
 
     threshold: float = 0.03
@@ -161,8 +162,9 @@ def detect_switches(profile: Profile, rule: SwitchRule | None = None) -> tuple[S
         first, last = g[0], g[-1]
         a_before, a_after = float(a[first - 1]), float(a[last])
         jump = float(da[first - 1 : last].max())
-        outside = max(da[first - 2] if first >= 2 else 0.0, da[last] if last <= da.shape[0] - 1 else 0.0)
-        if jump < rule.edge_ratio * outside:
+        peak = first - 1 + int(np.argmax(da[first - 1 : last]))  # index into da
+        around = [da[i] for i in (peak - 2, peak + 2) if 0 <= i < da.shape[0]]
+        if jump < rule.edge_ratio * max(around, default=0.0):
             continue
         signs = np.sign(signed[np.asarray(g) - 1])
         if (signs > 0).any() and (signs < 0).any():
