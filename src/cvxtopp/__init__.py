@@ -15,6 +15,7 @@ from .path import JointPath
 from .problem import Problem
 from .result import Profile, Result, Timings
 from .robot import Robot
+from .smoothing import available_smoothers, smooth
 from .trajectory import Trajectory
 
 __version__ = "0.1.0"
@@ -36,6 +37,8 @@ __all__ = [
     "Trajectory",
     "__version__",
     "available_methods",
+    "available_smoothers",
     "evaluate",
+    "smooth",
     "solve",
 ]
