@@ -202,12 +202,14 @@ class DirectClarabelSocp:
         J: list[np.ndarray] = []
         V: list[np.ndarray] = []
         B: list[np.ndarray] = []
-        # zero cone: b_0, b_N
-        rows_i.append(np.array([0, 1]))
-        J.append(np.array([ib, ib + N]))
-        V.append(np.ones(2))
-        B.append(np.array([problem.b_start / sig[0], problem.b_end / sig[N]]))
-        m = 2
+        # zero cone: b_0, b_N and e_0 = ṡ_start, e_N = ṡ_end (with e_0 only ≤ √b_0 = 0 met to the feasibility
+        # tolerance ε, e_0 ≈ √ε would make the first interval look faster than it is)
+        rows_i.append(np.arange(4))
+        J.append(np.array([ib, ib + N, ie, ie + N]))
+        V.append(np.ones(4))
+        B.append(np.array([problem.b_start / sig[0], problem.b_end / sig[N], problem.sd_start / np.sqrt(sig[0]),
+                           problem.sd_end / np.sqrt(sig[N])]))  # fmt: skip
+        m = 4
         two_delta = 2.0 * problem.delta[:, None]
         P = (-F / two_delta + w0 * G) * sig[:-1, None]  # coefficient of β_k
         Q = (F / two_delta + w1 * G) * sig[1:, None]  # coefficient of β_{k+1}
@@ -227,7 +229,7 @@ class DirectClarabelSocp:
         V.append(np.ones(cap.size))
         B.append(ub[cap] / sig[cap])
         m += cap.size
-        n_nonneg = m - 2
+        n_nonneg = m - 4
         # rotated cones ε_k² ≤ β_k as (β+1, 2ε, β−1) ∈ SOC3 (Clarabel: s = b − A·x ∈ K)
         k = np.arange(N + 1)
         base = m + 3 * k
@@ -247,13 +249,34 @@ class DirectClarabelSocp:
         V += [-np.ones(N), -c0, -c1, -np.ones(N), c0, c1]
         B.append(np.tile([0.0, 2.0, 0.0], N))
         m += 3 * N
-        self.A = sp.csc_matrix((np.concatenate(V), (np.concatenate(rows_i), np.concatenate(J))), shape=(m, nx))
-        self.rhs = np.concatenate(B)
-        self.q = np.zeros(nx)
-        self.q[idd:] = 2.0 * problem.delta * rho
+        A = sp.csc_matrix((np.concatenate(V), (np.concatenate(rows_i), np.concatenate(J))), shape=(m, nx))
+        rhs = np.concatenate(B)
+        q = np.zeros(nx)
+        q[idd:] = 2.0 * problem.delta * rho
+        # Interleave by stage, (β_k, ε_k, δ_k) and (rows of point k, cap k, cone k, interval cone k): the KKT
+        # matrix becomes banded in this order, and the factorisation is ~1.5-2x faster than with the blocks.
+        nn_stage = np.concatenate([point[keep_hi], point[keep_lo], cap])
+        stage = np.concatenate([[-1] * 4, nn_stage, np.repeat(np.arange(N + 1), 3), np.repeat(np.arange(N), 3)])
+        kind = np.concatenate([[0] * 4, np.zeros(n_nonneg), np.ones(3 * (N + 1)), np.full(3 * N, 2)])
+        row_order = np.lexsort((np.arange(m), kind, stage))
+        col_order = np.empty(nx, dtype=int)  # new column → old column
+        col_order[0::3] = ib + np.arange(N + 1)
+        col_order[1::3] = ie + np.arange(N + 1)
+        col_order[2::3] = idd + np.arange(N)
+        self.A = A[:, col_order].tocsr()[row_order].tocsc()
+        self.rhs, self.q = rhs[row_order], q[col_order]
+        self.beta_cols = np.arange(0, nx, 3)
         self.P = sp.csc_matrix((nx, nx))
-        socs = [clarabel.SecondOrderConeT(3)] * (2 * N + 1)
-        self.cones = [clarabel.ZeroConeT(2), clarabel.NonnegativeConeT(n_nonneg), *socs]
+        counts = np.bincount(nn_stage, minlength=N + 1)
+        soc = clarabel.SecondOrderConeT(3)
+        nonneg = {c: clarabel.NonnegativeConeT(int(c)) for c in np.unique(counts) if c}
+        cones: list[object] = [clarabel.ZeroConeT(4)]
+        for k, count in enumerate(counts.tolist()):
+            if count:
+                cones.append(nonneg[count])
+            cones += (soc, soc) if k < N else (soc,)
+        self.cones = cones
+        self.rows_nonneg = n_nonneg
         self.attempts: list[str] = []
 
     def _settings(self, base: dict[str, object]) -> object:
@@ -274,7 +297,7 @@ class DirectClarabelSocp:
         status = CLARABEL_STATUS.get(raw, cp.SOLVER_ERROR)
         self.attempts.append(f"direct:{raw}")
         x = np.asarray(sol.x, dtype=float)
-        b = x[: self.problem.N + 1] * self.sigma if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) else None
+        b = x[self.beta_cols] * self.sigma if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) else None
         return SolveOutcome(status, raw, int(sol.iterations), time.perf_counter() - t0), b
 
     def _cvxpy_attempt(self) -> tuple[SolveOutcome, np.ndarray | None]:
@@ -312,8 +335,6 @@ class DirectClarabelSocp:
         out, b = best
         self.b.value = b
         return SolveOutcome(out.status, out.raw_status, iters, seconds)
-
-
 
 
 class SocpModel:
