@@ -125,13 +125,17 @@ class Diagnosis:
                 text = (
                     f"no admissible (s̈, ṡ²) at this point: the {limit} of {joint} must be exceeded by {self.excess:.3g}"
                 )
+        elif self.kind == "reachability" and self.limit == "torque" and self.hold_excess > 0:
+            text = (
+                f"torque limit of {joint} too small to hold the robot against gravity (exceeded by"
+                f" {self.hold_excess:.3g}·τmax at rest), and no admissible step exists from the states reachable"
+                f" from ṡ_start={self.sd_start:g} (the limit would be exceeded by {self.excess:.3g})"
+            )
         elif self.kind == "reachability":
             text = (
                 f"no admissible step from the states reachable from ṡ_start={self.sd_start:g}: the {limit} of {joint}"
                 f" would be exceeded by {self.excess:.3g}"
             )
-            if self.limit == "torque" and self.hold_excess > 0:
-                text += f" (it cannot hold the robot against gravity here: {self.hold_excess:.3g}·τmax)"
         else:
             text = (
                 f"ṡ_end={self.sd_end:g} cannot be reached: from here no reachable state can still reach it"

@@ -110,7 +110,7 @@ class Robot:
         if bad.size:
             j = int(bad[0])
             raise InvalidInputError(
-                "torque_limits", (lo[j], hi[j]), f"joint {j + 1}: lower bound must be < upper bound"
+                "torque_limits", (float(lo[j]), float(hi[j])), f"joint {j + 1}: lower bound must be < upper bound"
             )
         object.__setattr__(self, "torque_lower", lo)
         object.__setattr__(self, "torque_upper", hi)

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import warnings
 from collections.abc import Callable
 
 import numpy as np
@@ -38,6 +39,8 @@ from .result import Profile, Result, Timings
 log = logging.getLogger(__name__)
 
 __all__ = [
+    "StalledProfileWarning",
+    "flag_stalls",
     "RESCALE_BAND",
     "path_speed_scale",
     "reference_b",
@@ -151,7 +154,7 @@ def solve_normalised(
     """
     lam = normalising_factor(problem)
     if lam == 1.0:
-        return formulation(problem, solver=solver, **options)
+        return flag_stalls(formulation(problem, solver=solver, **options))
     scaled = rescaled_problem(problem, lam)
     log.info("solving on s/λ with λ=%.6g", lam)
     try:
@@ -165,7 +168,7 @@ def solve_normalised(
         raise InfeasibleError(f"{exc} [solved on s/{lam:.6g}]", index=index, s=s, joint=exc.joint) from exc
     profile = Profile.from_b(problem.s, inner.profile.b * lam**2)
     t = inner.timings
-    return dataclasses.replace(
+    result = dataclasses.replace(
         inner,
         problem=problem,
         profile=profile,
@@ -180,3 +183,44 @@ def solve_normalised(
         settings={**dict(inner.settings), "path_rescale": lam},
         notes=(*inner.notes, f"solved on s/λ with λ={lam:.6g} for conditioning (b ≈ 1 there)"),
     )
+    return flag_stalls(result)
+
+
+class StalledProfileWarning(UserWarning):
+    """A profile stops (ṡ ≈ 0) at an interior grid point although its controllable set allows moving on."""
+
+
+#: b_k ≤ STALL_REL·max(b) counts as a stop (greedy stops land at ~1e-12 relative); the controllable
+#: set allows moving on when its top is ≥ 1e6× that (1e-3·max b).
+STALL_REL = 1e-9
+
+
+def flag_stalls(result: Result) -> Result:
+    """Warn and add a note when ``result`` stops at an interior grid point it did not have to stop at.
+
+    TOPP-RA's greedy forward pass (Pham & Pham 2018) takes the top of each controllable set K_k. On a
+    coarse grid the top of K_k can be reachable only with a control that lands on x_{k+1} = 0; the pass then
+    stops the robot mid-path, and two consecutive zeros make the duration absurd (1e4–1e8 s measured on a
+    random 6-joint chain where the SOCP on the same grid takes 47.5 s). Such a profile satisfies every limit,
+    so it is returned — but never silently: a :class:`StalledProfileWarning` and a note name the grid points.
+    Results without controllable sets (the SOCP) are returned unchanged: a stop there is part of the optimum.
+    """
+    K = np.asarray(result.controllable)
+    b = result.profile.b
+    if K.shape != (b.shape[0], 2) or b.shape[0] < 3:
+        return result
+    tiny = STALL_REL * max(float(b.max()), 1e-300)
+    interior = np.arange(1, b.shape[0] - 1)
+    stalled = interior[(b[1:-1] <= tiny) & (K[1:-1, 1] > 1e6 * tiny)]
+    if not stalled.size:
+        return result
+    s = result.problem.s
+    where = ", ".join(f"s={s[k]:.6g}" for k in stalled[:5]) + (" …" if stalled.size > 5 else "")
+    note = (
+        f"{result.method}: the profile stops (ṡ ≈ 0) at {stalled.size} interior grid point(s) ({where}) although"
+        f" the controllable sets allow moving; duration {result.duration:.6g} s is an artefact of the greedy"
+        " pass on this grid (try socp or a finer grid)"
+    )
+    log.warning(note)
+    warnings.warn(note, StalledProfileWarning, stacklevel=3)
+    return dataclasses.replace(result, notes=(*result.notes, note))
