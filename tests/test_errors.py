@@ -401,3 +401,31 @@ def test_almost_solved_is_inaccurate_with_warning(small_problem: ct.Problem) -> 
     assert result.status == "inaccurate"
     assert result.solver_status == "AlmostSolved"
     assert any(issubclass(w.category, InaccurateWarning) for w in caught)
+
+
+# ---------------------------------------------------------------------------------------------- docs
+DOCS = Path(__file__).resolve().parent.parent / "docs"
+
+
+def test_tolerance_table_mirrors_tolerances_py() -> None:
+    """docs/tolerances.md has a row `NAME` | `value` for every constant of tests/tolerances.py."""
+    import ast
+
+    source = (Path(__file__).with_name("tolerances.py")).read_text()
+    table = (DOCS / "tolerances.md").read_text()
+    constants = [
+        (node.targets[0].id, ast.get_source_segment(source, node.value))
+        for node in ast.parse(source).body
+        if isinstance(node, ast.Assign) and isinstance(node.targets[0], ast.Name)
+    ]
+    assert len(constants) >= 10
+    missing = [f"{name} = {value}" for name, value in constants if f"| `{name}` | `{value}` |" not in table]
+    assert not missing, f"add rows to docs/tolerances.md for: {missing}"
+
+
+def test_errors_table_lists_every_error_class_and_exit_code() -> None:
+    text = (DOCS / "errors.md").read_text()
+    for cls in ("CvxtoppError", "InvalidInputError", "InfeasibleError", "SolverError", "InaccurateWarning"):
+        assert f"`{cls}`" in text
+    for code in range(4):
+        assert f"| {code} |" in text
