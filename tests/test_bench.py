@@ -276,3 +276,16 @@ def test_fit_slope_recovers_a_power_law() -> None:
 def test_benchmark_files_equal_the_builtin_suites(name: str) -> None:
     path = Path(__file__).resolve().parents[1] / "benchmarks" / f"{name}.toml"
     assert suites.load_suite(str(path)).scenarios == suites.builtin_suites()[name].scenarios
+
+
+def test_missing_extras_are_skipped_with_one_line_notices(tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.setattr(runner, "_importable", lambda module: False)  # neither toppra nor copp-py
+    monkeypatch.setattr(suites, "_erd_root", lambda: None)  # no example-robot-data
+    circle = _tiny().scenarios[0]
+    ur5 = suites.Scenario("ur5-s1", "erd:ur5", "random:1", grids=(40,), smoothers=("none",), solvers=("CLARABEL",))
+    frame, notices = runner.run_suite(suites.Suite("x", (circle, ur5)), tmp_path, progress=False, warm=False)
+    assert set(frame["scenario"]) == {"circle"} and not frame["external"].any()
+    assert any(n.startswith("skipped scenario ur5-s1: example-robot-data is not installed") for n in notices)
+    for peer in runner.PEERS:
+        assert any(n.startswith(f"skipped peer {peer}:") for n in notices)
+    assert all("\n" not in n for n in notices)

@@ -241,7 +241,7 @@ def _ok(frame: pd.DataFrame) -> pd.DataFrame:
 def _md_table(frame: pd.DataFrame) -> str:
     if frame.empty:
         return "_(no rows)_\n"
-    return frame.to_markdown(index=False) + "\n"
+    return frame.to_markdown(index=False, disable_numparse=True) + "\n"
 
 
 # ----------------------------------------------------------------------------- saved profiles
@@ -475,16 +475,17 @@ def _fig_tradeoff(trade: pd.DataFrame, path: Path, title: str) -> str | None:
         "smooth-socp": ("tab:purple", "D"),
         "original": ("tab:gray", "x"),
     }
+    sizes = {"bezier": 70, "improved-bezier": 40, "smooth-socp": 22}
     for name, group in trade.groupby("curve"):
         color, marker = styles.get(str(name), ("black", "."))
         ax.scatter(
             group["torque_jump"],
             100.0 * group["penalty"],
-            color=color,
+            facecolors="none" if name != "smooth-socp" else color,
+            edgecolors=color,
             marker=marker,
-            s=28,
+            s=sizes.get(str(name), 30),
             label=f"{name} ({len(group)} runs)",
-            alpha=0.8,
         )
     ax.set_xscale("log")
     ax.set_xlabel("torque_jump = max |Δτ_j| / τmax_j at grid points [–]")
@@ -797,10 +798,12 @@ def _findings(
         ours = ok[(ok["method"] == "toppra-lp") & (ok["smoother"] == "none") & (ok["solver"] == "CLARABEL")]
         tp = ext[ext["method"] == "toppra"].set_index(["scenario", "N"])
         joined = tp.join(ours.set_index(["scenario", "N"])[["duration"]], rsuffix="_ours", how="inner")
-        if not joined.empty:
-            rel = (joined["duration"] / joined["duration_ours"] - 1).abs().max()
+        for limits_kind, part in joined.groupby(joined["limits"].str.contains("velocity")):
+            rel = (part["duration"] / part["duration_ours"] - 1).abs().max()
+            where = "with velocity limits" if limits_kind else "with torque limits only"
             out.append(
-                f"toppra (seidel) and our toppra-lp agree to {rel:.2g} relative in duration over {len(joined)} units."
+                f"toppra (seidel) and our toppra-lp agree to {rel:.2g} relative in duration over {len(part)} units"
+                f" {where}."
             )
     return out
 
@@ -874,8 +877,15 @@ def rebuild_report(csv_path: str | Path, out: str | Path | None = None) -> Path:
                         f" the limits (seed Fig. 8) — {where}.",
                     )
                 )
+            captions = {
+                "phase": "Original, bezier and improved-bezier profiles in the phase plane, with the smoothed windows"
+                " enlarged (seed Fig. 9)",
+                "sdd": "Path acceleration s̈ before and after smoothing (seed Figs. 10–11)",
+                "torque": "Joint torques before and after smoothing, RNEA at 1 ms samples (seed Fig. 12)",
+            }
             for name in _smoothing_figures(problem, saved, figs):
-                written.append((name, f"Smoothing (seed Figs. 9–12) — {where}."))
+                caption = next((c for k, c in captions.items() if k in name), "Smoothing (seed Figs. 9–12)")
+                written.append((name, f"{caption} — toppra-lp base, {where}."))
     if not repro.empty:
         got = _fig_times(repro, figs / "fig13_times.png", f"Time of the three curves, toppra-lp, circle {repro_n}")
         if got:
@@ -958,7 +968,8 @@ def _markdown(
         lines += ["_No toppra-lp row on the circle._", ""]
     else:
         t = repro.copy()
-        for col in ("ours", "seed", "ours − seed"):
+        t["ours"] = t["ours"].map(lambda v: _fmt(v, ".6f"))
+        for col in ("seed", "ours − seed"):
             t[col] = t[col].map(lambda v: _fmt(v, ".4f"))
         for col in ("ours / seed − 1", "penalty (ours)", "penalty (seed)"):
             t[col] = t[col].map(lambda v: _pct(v, 2))

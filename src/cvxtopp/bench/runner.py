@@ -720,7 +720,13 @@ def run_suite(
                 for scn, N in units:
                     run_unit(scn, N, caps, dt=suite.dt, out=out, on_row=on_row)
             else:
-                with ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init, initargs=(caps, warm)) as pool:
+                import multiprocessing
+
+                # spawn, not fork: the parent runs tqdm's monitor thread, and forking a threaded process is unsafe
+                ctx = multiprocessing.get_context("spawn")
+                with ProcessPoolExecutor(
+                    max_workers=jobs, mp_context=ctx, initializer=_worker_init, initargs=(caps, warm)
+                ) as pool:
                     futures = [pool.submit(_unit_worker, scn, N, caps, suite.dt, str(out)) for scn, N in units]
                     for fut in as_completed(futures):
                         for row in fut.result():
