@@ -229,3 +229,37 @@ def test_console_script_malformed_urdf_prints_one_line(tmp_path: Path) -> None:
     text = "<robot name='x'><link name='a'/><joint name='j' type='revolute'><parent link='a'/></joint></robot>"
     res = console("solve", "--robot", f"urdf:{csv(tmp_path, text, 'half.urdf')}", "--path", "random:1", *GRID)
     assert_one_line_error(res.returncode, res.stderr, "urdf=")
+
+
+# ---------------------------------------------------------------------------------------------- atomic outputs
+def test_trajectory_csv_is_complete(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "sub" / "traj.csv"
+    code, stdout, err = run(["solve", *GRID, "--json", "--trajectory-csv", str(out)], capsys)
+    assert code == cli.EXIT_OK, err
+    duration = json.loads(stdout)["duration"]
+    lines = out.read_text().splitlines()
+    assert lines[0].startswith("t,s,sd,sdd,q1,q2,")
+    assert float(lines[-1].split(",")[0]) == pytest.approx(duration, rel=1e-11)  # written with 12 digits
+    assert [p.name for p in out.parent.iterdir()] == ["traj.csv"]  # no temporary file left behind
+
+
+def test_a_crash_while_writing_leaves_the_old_file_and_no_temporary(tmp_path: Path, capsys, monkeypatch) -> None:
+    import cvxtopp.trajectory
+
+    out = tmp_path / "traj.csv"
+    out.write_text("previous complete contents\n")
+
+    def crash(src, dst):
+        raise KeyboardInterrupt  # the process dies between writing the temporary file and the rename
+
+    monkeypatch.setattr(cvxtopp.trajectory.os, "replace", crash)
+    with pytest.raises(KeyboardInterrupt):
+        cli.main(["solve", *GRID, "--trajectory-csv", str(out)])
+    capsys.readouterr()
+    assert out.read_text() == "previous complete contents\n"
+    assert [p.name for p in tmp_path.iterdir()] == ["traj.csv"]
+
+
+def test_unwritable_trajectory_csv_is_an_input_error(tmp_path: Path, capsys) -> None:
+    code, _, err = run(["solve", *GRID, "--trajectory-csv", str(tmp_path)], capsys)  # a directory
+    assert_one_line_error(code, err, "trajectory_csv=", "cannot be written")

@@ -72,7 +72,10 @@ class Trajectory:
         table = np.column_stack([self.t, self.s, self.sd, self.sdd, self.q, self.dq, self.ddq, self.tau])
         lines = [",".join(names)]
         lines += [",".join(f"{v:.12g}" for v in row) for row in table]
-        atomic_write_text(path, "\n".join(lines) + "\n")
+        try:
+            atomic_write_text(path, "\n".join(lines) + "\n")
+        except OSError as exc:  # a directory, a read-only place, a full disk: bad output path, not a bug
+            raise InvalidInputError("trajectory_csv", str(path), f"cannot be written: {exc}") from exc
 
 
 def sample(problem: Problem, profile: Profile, dt: float = 1e-3) -> Trajectory:
