@@ -225,6 +225,9 @@ def test_report_files_and_parallel_equals_serial(tmp_path: Path) -> None:
         assert f"figures/{name}" in text
     assert "a notice" in text and "| cvxpy |" in text and "1.4788" in text
     assert runner.load_rows(tmp_path / "a" / runner.RESULTS_CSV)["duration"].tolist() == serial["duration"].tolist()
+    # `cvxtopp report --from CSV --out DIR` writes the same report elsewhere, from the saved rows alone
+    assert cli.main(["report", "--from", str(tmp_path / "a" / runner.RESULTS_CSV), "--out", str(tmp_path / "c")]) == 0
+    assert (tmp_path / "c" / "README.md").read_text() == text
 
 
 def test_peers_match_our_toppra_lp(tmp_path: Path) -> None:

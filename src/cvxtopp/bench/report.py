@@ -725,8 +725,8 @@ def _findings(
         worst = ra.loc[ra["gap"].idxmax()]
         below = int((ra["gap"] < -1e-7).sum())
         out.append(
-            f"toppra-lp is never shorter than the SOCP beyond 1e-7 relative in {len(ra) - below} of {len(ra)} units;"
-            f" its largest gap is {_pct(worst['gap'], 4)} ({worst['scenario']}, N = {worst['N']})."
+            f"toppra-lp (CVXPY stage LPs) is at least as long as the SOCP (to 1e-7 relative) in {len(ra) - below}"
+            f" of {len(ra)} units; its largest gap is {_pct(worst['gap'], 4)} ({worst['scenario']}, N = {worst['N']})."
         )
         circ = ra[ra["path"] == "circle"].sort_values("N")
         circ = circ[circ["limits"] == "torque"]
@@ -763,10 +763,13 @@ def _findings(
             sub = trade[trade["curve"] == curve]
             if sub.empty:
                 continue
+            wp = sub.loc[sub["penalty"].idxmax()]
+            wj = sub.loc[sub["torque_jump"].idxmax()]
             out.append(
                 f"{curve} over {len(sub)} runs: penalty median {_pct(sub['penalty'].median(), 2)}, worst"
-                f" {_pct(sub['penalty'].max(), 2)}; torque_jump median {sub['torque_jump'].median():.3g}, worst"
-                f" {sub['torque_jump'].max():.3g}; grid_violation worst {sub['grid_violation'].max():.2g}."
+                f" {_pct(wp['penalty'], 2)} ({wp['scenario']} N = {wp['N']}, {wp['base']} base); torque_jump median"
+                f" {sub['torque_jump'].median():.3g}, worst {wj['torque_jump']:.3g} ({wj['scenario']} N = {wj['N']},"
+                f" {wj['base']} base); grid_violation worst {sub['grid_violation'].max():.2g}."
             )
         imp = trade[(trade["curve"] == "improved-bezier") & (trade["base"] == "toppra-lp")].set_index(["scenario", "N"])
         ss = trade[trade["curve"] == "smooth-socp"].set_index(["scenario", "N"])
@@ -782,18 +785,28 @@ def _findings(
             )
     if not ok.empty:
         cv = ok.loc[ok["continuous_violation"].idxmax()]
-        gv_bad = int((ok["grid_violation"] > 1e-6).sum())
-        out.append(
-            f"grid_violation > 1e-6 in {gv_bad} of {len(ok)} solved runs; continuous_violation (RNEA at 1 ms samples)"
-            f" up to {cv['continuous_violation']:.3g} ({_label(cv)}, {cv['scenario']}, N = {cv['N']})."
+        bad = ok[ok["grid_violation"] > 1e-6]
+        where = "; ".join(
+            f"{_label(r)} on {r['scenario']} N = {r['N']}: {r['grid_violation']:.2g}" for _, r in bad.head(6).iterrows()
         )
+        out.append(f"grid_violation > 1e-6 in {len(bad)} of {len(ok)} solved runs" + (f" ({where})." if where else "."))
+        own = ok[~ok["external"]]
+        if not own.empty:
+            cvo = own.loc[own["continuous_violation"].idxmax()]
+            out.append(
+                f"continuous_violation (τ by RNEA at 1 ms samples, between grid points): median"
+                f" {own['continuous_violation'].median():.3g} over our {len(own)} solved runs, worst"
+                f" {cvo['continuous_violation']:.3g} ({_label(cvo)}, {cvo['scenario']}, N = {cvo['N']}); over all runs"
+                f" the worst is {cv['continuous_violation']:.3g} ({_label(cv)}, {cv['scenario']})."
+            )
     ext = ok[ok["external"]]
     if not ext.empty:
         for method, sub in ext.groupby("method"):
             out.append(
                 f"Peer {method}: {len(sub)} runs, gap vs our SOCP median {_pct(sub['gap'].median(), 4)}"
                 f" (range {_pct(sub['gap'].min(), 4)} … {_pct(sub['gap'].max(), 4)}), median runtime"
-                f" {sub['total_time_s'].median():.3g} s."
+                f" {sub['total_time_s'].median():.3g} s, continuous_violation median"
+                f" {sub['continuous_violation'].median():.3g} (worst {sub['continuous_violation'].max():.3g})."
             )
         ours = ok[(ok["method"] == "toppra-lp") & (ok["smoother"] == "none") & (ok["solver"] == "CLARABEL")]
         tp = ext[ext["method"] == "toppra"].set_index(["scenario", "N"])
@@ -943,7 +956,9 @@ def _markdown(
     suite = info.get("suite", "unknown")
     lines += [f"# cvxtopp benchmark report — suite `{suite}`", ""]
     lines += [
-        "Written by `cvxtopp bench` (rebuild with `cvxtopp report --from reports/results.csv`). Definitions of every"
+        "Written by `cvxtopp bench` (rebuild with `cvxtopp report --from reports/results.csv`; the suites are in"
+        " `benchmarks/`). toppra-lp rows run without the reachable sets; the sets of the phase-plane figure come"
+        " from one extra run that no row counts. Definitions of every"
         " metric: DESIGN §2 (`duration` T [s]; `gap` = T/T_socp − 1 against the SOCP with Clarabel on the same grid;"
         " `torque_jump` = max |Δτ_j|/τmax_j at grid points; `torque_rate` [1/s]; `grid_violation` at the constraint"
         " points; `continuous_violation` with τ re-evaluated by pinocchio RNEA at 1 ms samples). Times are wall-clock"

@@ -756,7 +756,10 @@ def run_bench(args: argparse.Namespace) -> int:
     report = rebuild_report(out / RESULTS_CSV, out)
     failed = int((~frame["status"].isin(["optimal", "inaccurate"])).sum())
     log.info("bench %s: %d rows (%d failed) in %.1f s; report %s", suite.name, len(frame), failed, wall, report)
-    print(
+    from tqdm import tqdm
+
+    # the closing line of the progress display (stderr), not library output
+    tqdm.write(
         f"cvxtopp bench {suite.name}: {len(frame)} rows ({failed} failed) in {wall:.1f} s; report {report}",
         file=sys.stderr,
     )
