@@ -263,3 +263,20 @@ def test_a_crash_while_writing_leaves_the_old_file_and_no_temporary(tmp_path: Pa
 def test_unwritable_trajectory_csv_is_an_input_error(tmp_path: Path, capsys) -> None:
     code, _, err = run(["solve", *GRID, "--trajectory-csv", str(tmp_path)], capsys)  # a directory
     assert_one_line_error(code, err, "trajectory_csv=", "cannot be written")
+
+
+# ---------------------------------------------------------------------------------------------- argparse
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["solve", "--grid", "abc"], "--grid"),
+        (["solve", "--sd-start", "fast"], "--sd-start"),
+        (["solve", "--frobnicate"], "--frobnicate"),
+        (["frobnicate"], "frobnicate"),
+    ],
+)
+def test_option_syntax_errors_are_one_line_exit_2(capsys, argv: list[str], needle: str) -> None:
+    with pytest.raises(SystemExit) as info:
+        cli.main(argv)
+    _, err = capsys.readouterr()
+    assert_one_line_error(info.value.code, err, needle, "--help")

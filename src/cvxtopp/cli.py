@@ -136,9 +136,16 @@ def _add_problem_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--acc-limit", help="joint acceleration limits A1,A2,… [rad/s²] (inf: none), or xF to scale them")
 
 
+class _OneLineParser(argparse.ArgumentParser):
+    """argparse with the CLI's error contract: a bad option is one line on stderr and exit code 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(EXIT_INPUT, f"cvxtopp: error: {self.prog}: {message} (see {self.prog} --help)\n")
+
+
 def make_parser() -> argparse.ArgumentParser:
     """The argument parser (exposed for tests and docs)."""
-    parser = argparse.ArgumentParser(prog="cvxtopp", description="Smooth time-optimal path parameterisation.")
+    parser = _OneLineParser(prog="cvxtopp", description="Smooth time-optimal path parameterisation.")
     parser.add_argument("--debug", action="store_true", help="show tracebacks for cvxtopp errors")
     parser.add_argument("-v", "--verbose", action="store_true", help="log progress to stderr")
     sub = parser.add_subparsers(dest="command", required=True)
