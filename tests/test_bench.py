@@ -159,7 +159,7 @@ def test_killed_run_keeps_its_rows_and_they_reload(tmp_path: Path) -> None:
     suite_file.write_text(
         '[defaults]\nsmoothers = ["none"]\nsolvers = ["CLARABEL"]\npeers = false\nmethods = ["socp", "toppra-lp"]\n'
         '[[scenario]]\nname = "circle"\nrobot = "two-link"\npath = "circle"\n'
-        "grids = [30, 40, 50, 60, 70, 80, 90, 100, 400, 600, 800, 1000]\n"
+        "grids = [30, 40, 50, 60, 70, 80, 90, 100, 1000, 5000, 20000, 50000]\n"  # the tail keeps it busy
     )
     out = tmp_path / "out"
     csv_path = out / runner.RESULTS_CSV
@@ -184,7 +184,7 @@ def test_killed_run_keeps_its_rows_and_they_reload(tmp_path: Path) -> None:
     with open(csv_path, "a") as fh:
         fh.write("circle,two-link,circ")
     frame = runner.load_rows(csv_path)
-    assert 4 <= len(frame) < 24
+    assert 4 <= len(frame) < 36  # 12 grids × up to 3 runs: not all of them
     assert list(frame.columns[: len(runner.COLUMNS)]) == list(runner.COLUMNS)
     assert set(frame["status"]) == {"optimal"}
     assert frame["duration"].between(1.4, 1.6).all()
