@@ -329,6 +329,27 @@ def test_too_weak_to_hold_gravity(too_weak: ct.Problem, method: str) -> None:
     assert "joint 2" in text and "s=0" in text and "gravity" in text
 
 
+@pytest.mark.parametrize(
+    ("robot_kw", "problem_kw"),
+    [
+        ({}, {"scheme": "midpoint"}),
+        ({"coulomb": (0.1, 0.1)}, {}),
+        ({"viscous": (0.1, 0.1)}, {}),
+        ({"coulomb": (0.1, 0.1)}, {"scheme": "midpoint", "coulomb_convention": "toppra"}),
+    ],
+)
+@pytest.mark.parametrize("method", ["socp", "toppra-lp"])
+def test_too_weak_with_friction_and_schemes(robot_kw: dict, problem_kw: dict, method: str) -> None:
+    robot = ct.Robot.two_link(torque_limits=(200.0, HOLD_LIMIT), **robot_kw)
+    s = np.linspace(0.0, 1.0, 5)
+    q = np.column_stack([np.linspace(-0.2, 0.2, 5), np.full(5, 0.1)])
+    problem = ct.Problem(robot, ct.JointPath.from_waypoints(s, q), N_SMALL, **problem_kw)
+    with pytest.raises(ct.InfeasibleError) as info:
+        ct.solve(problem, method)
+    assert (info.value.index, info.value.joint) == (0, 1)
+    assert "gravity" in str(info.value) and "joint 2" in str(info.value)
+
+
 def test_diagnosis_names_the_weak_joint_and_its_excess(too_weak: ct.Problem) -> None:
     diag = diagnose(too_weak)
     # from rest it cannot hold; at ṡ ≈ 5 the centrifugal term would help, so "reachability" is also right
