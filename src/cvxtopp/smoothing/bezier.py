@@ -53,7 +53,7 @@ import numpy as np
 
 from ..errors import InvalidInputError
 from ..problem import Problem
-from ..result import Profile
+from ..result import Profile, profile_duration
 from .switches import Switch, SwitchRule, detect_switches
 
 log = logging.getLogger(__name__)
@@ -292,6 +292,12 @@ class BezierOptions:
         Normalised limit excess a window may add (DESIGN §2: 1e-6).
     rule : SwitchRule
         Switch detection parameters.
+    jump_target : float
+        Torque jump [τmax] below which window candidates count as equally smooth and the one losing the least
+        time wins (dimensionless).
+    window_penalty_max : float
+        Largest time one window may add, as a fraction of the profile's duration (dimensionless); a candidate
+        (curve or local re-solve) that costs more is not used.
     local_resolve : bool
         Allow repair c (re-solve a window that no Bezier candidate could make admissible by the smooth-SOCP
         on that window); without it such a window keeps the original profile.
@@ -302,6 +308,8 @@ class BezierOptions:
     violation_tol: float = 1e-6
     rule: SwitchRule = field(default_factory=SwitchRule)
     local_resolve: bool = True
+    jump_target: float = 0.05
+    window_penalty_max: float = 0.005
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.mse_tolerance) and self.mse_tolerance > 0):
@@ -430,18 +438,20 @@ def _best_window(
     """The admissible window (i0, i2) on the fitted sides with the smallest largest torque jump.
 
     Candidates: up to ``END_CANDIDATES`` nodes per side, spread over the fitted side (left: s_i < p1.x,
-    right: s_i > p1.x). Ties (jumps equal to 1e-3) go to the narrower window (smaller duration penalty).
+    right: s_i > p1.x). Among the admissible ones, the smallest largest torque jump wins, except that every
+    jump ≤ ``opts.jump_target`` counts as equal; ties go to the smallest time lost on the window. Candidates
+    that lose more than ``opts.window_penalty_max`` of the profile's duration are not admissible.
     """
     s = problem.s
     sd = np.sqrt(b)
-    N = s.shape[0] - 1
     x1 = p1[0]
     li = np.arange(left.nodes[0], left.nodes[1] + 1)
-    li = li[(s[li] < x1) & (li >= 1)]
+    li = li[s[li] < x1]
     ri = np.arange(right.nodes[0], right.nodes[1] + 1)
-    ri = ri[(s[ri] > x1) & (ri <= N - 1)]
+    ri = ri[s[ri] > x1]
+    budget = opts.window_penalty_max * profile_duration(s, b)
     best: _Candidate | None = None
-    best_key: tuple[float, int] | None = None
+    best_key: tuple[float, float] | None = None
     for i0 in _spread(li, END_CANDIDATES):
         for i2 in _spread(ri, END_CANDIDATES):
             i0_, i2_ = int(i0), int(i2)
@@ -452,7 +462,12 @@ def _best_window(
             if viol > allowed:
                 continue
             jump = _window_jump(gain, s, trial, i0_, i2_)
-            key = (round(jump, 3), i2_ - i0_)
+            loss = profile_duration(s[i0_ : i2_ + 1], trial[i0_ : i2_ + 1]) - profile_duration(
+                s[i0_ : i2_ + 1], b[i0_ : i2_ + 1]
+            )
+            if loss > budget:
+                continue
+            key = (max(round(jump, 3), opts.jump_target), loss)
             if best_key is None or key < best_key:
                 best, best_key = _Candidate(i0_, i2_, curve, viol, jump), key
     return best
@@ -485,7 +500,7 @@ def smooth_profile(
     s = profile.s
     b = profile.b.copy()
     name = "improved-bezier" if improved else "bezier"
-    switches = detect_switches(profile, opts.rule)
+    switches = detect_switches(profile, opts.rule, gain=_torque_gain(problem))
     if not switches:
         return profile, (), (f"{name}: no switch of s̈ found; profile unchanged",)
     tolerance = opts.mse_tolerance * max(float(np.ptp(np.sqrt(b))), 1e-300)
@@ -596,6 +611,11 @@ def _smooth_one(
                 viol = _window_violation(problem, trial, i0, i2)
                 if viol > allowed:
                     continue
+                loss = profile_duration(s[i0 : i2 + 1], trial[i0 : i2 + 1]) - profile_duration(
+                    s[i0 : i2 + 1], b[i0 : i2 + 1]
+                )
+                if loss > opts.window_penalty_max * profile_duration(s, b):
+                    continue
                 return Window(
                     sw,
                     (i0, i2),
@@ -629,7 +649,7 @@ def _refit(s: np.ndarray, sd: np.ndarray, n: int, start: int, step: int) -> Side
 
 
 #: Torque-jump bounds δ tried, in order, by the local re-solve repair (fractions of τmax).
-LOCAL_JUMPS = (0.05, 0.1)
+LOCAL_JUMPS = (0.1, 0.2, 0.5)
 #: Growth factors of the window (about its centre) tried by the local re-solve repair.
 LOCAL_GROWTH = (1.0, 2.0, 4.0)
 

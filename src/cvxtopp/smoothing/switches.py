@@ -7,7 +7,10 @@ large difference Δa_k = a_k − a_{k−1} at an interior grid node k.
 Rule (documented, scale free):
 
 1. **Relative size.** Node k is a candidate when |Δa_k| ≥ ``threshold`` · (max a − min a), i.e. relative to
-   the profile's *own* s̈ range, so the same threshold works for any robot, path length and unit.
+   the profile's *own* s̈ range, so the same threshold works for any robot, path length and unit. When the
+   torque gain max_j |m_j(s_k)|/τmax_j is supplied (the smoothers do), a node also qualifies when its torque
+   jump is ≥ ``torque_threshold``·τmax — near the path ends, where ṡ is small, a switch that is small in
+   s̈ against a large s̈ range elsewhere can still be a large torque jump.
 2. **Local isolation.** A candidate must also stand out from its neighbourhood: |Δa_k| ≥ ``isolation`` ·
    median |Δa_j| over |j − k| ≤ ``neighbourhood``. Grid-level noise (e.g. chattering of a greedy pass along
    the maximum velocity curve) has |Δa| of the same size at every neighbouring node, so its ratio to the
@@ -56,6 +59,8 @@ class SwitchRule:
         Half-width of that neighbourhood [grid nodes].
     merge_gap : int
         Candidates at most this many nodes apart are merged into one switch [grid nodes].
+    torque_threshold : float
+        Alternative to ``threshold`` when the torque gain is known: minimum torque jump [τmax].
     edge_ratio : float
         Minimum ratio of a cluster's largest |Δa| to the |Δa| two nodes either side of it (dimensionless), ≥ 1.
     """
@@ -65,6 +70,7 @@ class SwitchRule:
     neighbourhood: int = 10
     merge_gap: int = 3
     edge_ratio: float = 3.0
+    torque_threshold: float = 0.1
 
     def __post_init__(self) -> None:
         if not (0.0 < self.threshold <= 1.0):
@@ -115,12 +121,17 @@ def acceleration_jumps(profile: Profile) -> np.ndarray:
     return np.diff(profile.a)
 
 
-def detect_switches(profile: Profile, rule: SwitchRule | None = None) -> tuple[Switch, ...]:
+def detect_switches(
+    profile: Profile, rule: SwitchRule | None = None, gain: np.ndarray | None = None
+) -> tuple[Switch, ...]:
     """The switches of ``profile`` by the rule of the module docstring, ordered by s.
 
     Parameters
     ----------
     profile : Profile
+    gain : ndarray, shape (N+1,), optional
+        max_j |m_j(s_k)|/τmax_j at the grid nodes [s²/path unit²]; when given, rule 1 also accepts nodes whose
+        torque jump gain_k·|Δa_k| is ≥ ``torque_threshold`` (in τmax, equally scale free).
     rule : SwitchRule, optional
         Detection parameters (defaults: threshold 3 % of the s̈ range, isolation 2 over ±10 nodes, merge
         gap 3 nodes, edge ratio 3).
@@ -140,12 +151,14 @@ def detect_switches(profile: Profile, rule: SwitchRule | None = None) -> tuple[S
     if span <= 1e-12 * scale:
         return ()
     big = da >= rule.threshold * span
+    if gain is not None:  # torque-relative size: where ṡ is small, a jump small in s̈ can be large in τ
+        big |= np.asarray(gain)[1:-1] * da >= rule.torque_threshold
     if not big.any():
         return ()
     w = rule.neighbourhood
-    padded = np.pad(da, w, mode="edge")
+    padded = np.pad(da, w, constant_values=np.nan)  # the neighbourhood is clipped at the path ends
     windows = np.lib.stride_tricks.sliding_window_view(padded, 2 * w + 1)
-    local = np.median(windows, axis=1)
+    local = np.nanmedian(windows, axis=1)
     candidates = np.flatnonzero(big & (da >= rule.isolation * local)) + 1  # grid nodes
     if candidates.size == 0:
         return ()
