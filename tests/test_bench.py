@@ -292,3 +292,9 @@ def test_missing_extras_are_skipped_with_one_line_notices(tmp_path: Path, monkey
     for peer in runner.PEERS:
         assert any(n.startswith(f"skipped peer {peer}:") for n in notices)
     assert all("\n" not in n for n in notices)
+
+
+def test_report_from_a_run_killed_before_its_first_row(tmp_path: Path) -> None:
+    (tmp_path / runner.RESULTS_CSV).write_text(",".join(runner.COLUMNS) + "\n")
+    text = report.rebuild_report(tmp_path / runner.RESULTS_CSV).read_text()
+    assert "- 0 runs: 0 optimal, 0 inaccurate" in text

@@ -650,7 +650,9 @@ def _main_table(unit: pd.DataFrame) -> pd.DataFrame:
 
 def _summary_table(frame: pd.DataFrame) -> pd.DataFrame:
     """One line per run kind (method + smoother + solver) over every scenario and N."""
-    t = frame.assign(run=frame.apply(_label, axis=1)) if not frame.empty else frame
+    if frame.empty:
+        return pd.DataFrame()
+    t = frame.assign(run=frame.apply(_label, axis=1))
     out = []
     for run, grp in t.groupby("run", sort=False):
         ok = _ok(grp)
@@ -906,7 +908,7 @@ def rebuild_report(csv_path: str | Path, out: str | Path | None = None) -> Path:
                 (
                     got,
                     f"Trajectory time of the original, bezier and improved-bezier curves, ours beside"
-                    f" the seed's (seed Fig. 13), {repro_n}.",
+                    f" the seed's (seed Fig. 13), {repro_n}; the time axis does not start at 0.",
                 )
             )
     if not runtime.empty:
