@@ -488,10 +488,16 @@ def _fig_tradeoff(trade: pd.DataFrame, path: Path, title: str) -> str | None:
             label=f"{name} ({len(group)} runs)",
         )
     ax.set_xscale("log")
+    ax.set_yscale("symlog", linthresh=0.1)  # linear within ±0.1 %, logarithmic beyond: outliers stay visible
+    ax.axhline(0.0, color="black", lw=0.6)
     ax.set_xlabel("torque_jump = max |Δτ_j| / τmax_j at grid points [–]")
-    ax.set_ylabel("duration penalty T / T_original − 1 [%]")
+    ax.set_ylabel("duration penalty T / T_original − 1 [%] (symlog)")
+    values = 100.0 * trade["penalty"].to_numpy(dtype=float)
+    values = values[np.isfinite(values)]
+    if values.size:
+        ax.set_ylim(min(-0.05, 1.5 * values.min()), max(0.5, 1.8 * values.max()))
     ax.set_title(title)
-    ax.legend(loc="best", fontsize=8)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
     _atomic_savefig(fig, path)
     plt.close(fig)
     return path.name
