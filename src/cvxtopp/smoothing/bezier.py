@@ -12,26 +12,40 @@ plane, by a quadratic Bezier curve p0 → p1 → p2:
    has the same extent in s for any grid size N.
 2. **Shift.** Each line is moved down by its most negative residual, so it passes through its lowest point
    and lies under every fitted point of the profile.
-3. **Control points.** p1 is the intersection of the two lines; p0 and p2 are the profile points at the far
-   ends of the two fitted sides (the window ends). When the lines do not cross strictly inside the window
-   (near-parallel sides, as at a short spike or notch), p1 is put at the switch abscissa on the lower of the
-   two lines.
+3. **Control points.** p1 is the intersection of the two lines. When they do not cross strictly inside the
+   fitted span (near-parallel sides, as at a short spike or notch), p1 is put at the switch abscissa on the
+   lower of the two lines. p0 and p2 are profile points (the window ends), chosen on the fitted sides:
+   every pair from up to ``END_CANDIDATES`` nodes per side is resampled and checked (step 5 and the safety
+   check), and the admissible pair with the smallest largest torque jump on the window — the two junctions
+   included — wins; jumps ≤ ``jump_target`` count as equal and then the pair losing the least time wins.
+   On a convex side this finds the point where a line through p1 touches the profile (s̈ continuous at the
+   junction); on a concave side no line from a point under the profile can touch it, and the junction keeps
+   a jump of order curvature × side length, which the choice minimises.
 4. **Curve.** ``"bezier"`` is the plain quadratic curve (eq. 21, n = 2). ``"improved-bezier"`` is the
    rational quadratic curve with weight K = max(|k1|, |k2|)/√(k1² + k2²) on p1 and weight 1 on p0, p2
    (eq. 22); K ∈ [1/√2, 1] and K = 1 gives the plain curve. x(t) is monotone when p0.x < p1.x < p2.x.
+   Note: with p1 above the chord p0–p2 (a peak), a weight below 1 moves the curve towards the chord, i.e.
+   *lower* in ṡ at every s, so on the same window improved-bezier is never faster than bezier.
 5. **Resampling.** For each grid node s_k strictly inside the window, x(t) = s_k is solved for t (one root
    of a quadratic in [0, 1]); ṡ_k = y(t), b_k = ṡ_k², and a follows from b_{k+1} = b_k + 2 a_k Δ_k.
 
-**Safety (repair rule).** After each window, the limit rows at the window's constraint points and the
-velocity cap at its grid points are evaluated (:meth:`ConstraintRows.violation`, ``problem.b_upper``). A
-window is accepted when its worst normalised violation is ≤ max(``violation_tol``, the original profile's
-own worst violation on that window). Otherwise these candidates are tried, in order, until one passes:
+**Safety (repair rule).** For every candidate window the limit rows at its constraint points and the velocity
+cap at its grid points are evaluated (:class:`~cvxtopp.problem.ConstraintRows`, ``problem.b_upper``). A
+candidate is admissible when its worst normalised violation is ≤ max(``violation_tol``, the input profile's
+own worst violation on that window) and it costs at most ``window_penalty_max`` of the profile's duration.
+When no candidate is admissible, these repairs are tried in order until one is:
 
-a. the same window with p1 lowered towards the chord p0–p2 by 1/4, 1/2 and 1 of its height above it (at 1
-   the curve is the chord itself);
-b. the window shrunk (each side's point count halved) with a. again, while each side keeps ≥
-   ``min_points`` points;
-c. the original profile on that window (the switch is left unsmoothed).
+a. p1 lowered by 0.5, 1 and 2 times its depth below the profile (the ends are chosen again);
+b. the window shrunk (each side's point count halved, lines refitted) with a. again, while each side keeps
+   ≥ ``min_points`` points;
+c. (``local_resolve``, no viscous friction) the window re-solved by the smooth-SOCP with torque-jump bound
+   δ ∈ {0.1, 0.2, 0.5} on the window, with b and the neighbouring s̈ fixed at both ends, for the window grown
+   ×1, ×2, ×4 about its centre and last from the previous window's start to the path end (a window never
+   starts inside an earlier one; it takes that one in). This is needed at notches (min-to-max switches):
+   there the profile touches the maximum velocity curve between a decelerating arc that is the boundary of
+   the controllable set and the fastest arc leaving the notch, so no curve under the profile is admissible.
+   Switches inside a re-solved window are not smoothed again;
+d. the input profile on that window (the switch is left as it was).
 
 Every repair is recorded in the Result's ``notes``. The smoothed profile is checked once more as a whole;
 a violation there raises :class:`~cvxtopp.errors.InfeasibleError` — a violating profile is never returned.
