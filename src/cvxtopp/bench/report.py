@@ -720,6 +720,10 @@ def _findings(
             f"Seed reproduction (toppra-lp, circle): T = {r0['ours']:.4f} s against the seed's {r0['seed']:.4f} s"
             f" ({_pct(r0['ours / seed − 1'], 2)})."
         )
+        if repro["ours"].notna().all():
+            order = " < ".join(repro.sort_values("ours")["curve"])
+            seed_order = " < ".join(repro.sort_values("seed")["curve"])
+            out.append(f"Duration order, ours: {order}; the seed's: {seed_order}.")
         for _, r in repro.iloc[1:].iterrows():
             if np.isfinite(r["ours"]):
                 out.append(
@@ -788,8 +792,14 @@ def _findings(
             out.append(
                 f"At δ = improved-bezier's jump, smooth-socp is shorter than toppra-lp + improved-bezier in {wins} of"
                 f" {len(both)} units (median T ratio − 1 = {_pct(diff.median(), 2)}, best {_pct(diff.min(), 2)},"
-                f" worst {_pct(diff.max(), 2)}); its jump is ≤ δ by construction"
-                f" (median {both['torque_jump_ss'].median():.3g})."
+                f" worst {_pct(diff.max(), 2)})."
+            )
+        ssr = ok[(ok["method"] == "smooth-socp") & ok["max_jump"].notna()]
+        if not ssr.empty:
+            within = int((ssr["torque_jump"] <= ssr["max_jump"] * (1 + 1e-6) + 1e-9).sum())
+            out.append(
+                f"smooth-socp kept torque_jump ≤ δ (to 1e-6 relative) in {within} of {len(ssr)} runs; δ median"
+                f" {ssr['max_jump'].median():.3g}, reached jump median {ssr['torque_jump'].median():.3g}."
             )
     if not ok.empty:
         cv = ok.loc[ok["continuous_violation"].idxmax()]
