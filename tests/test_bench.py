@@ -298,3 +298,18 @@ def test_report_from_a_run_killed_before_its_first_row(tmp_path: Path) -> None:
     (tmp_path / runner.RESULTS_CSV).write_text(",".join(runner.COLUMNS) + "\n")
     text = report.rebuild_report(tmp_path / runner.RESULTS_CSV).read_text()
     assert "- 0 runs: 0 optimal, 0 inaccurate" in text
+
+
+def test_example_robot_data_arms_load_with_urdf_limits() -> None:
+    if suites._erd_root() is None:
+        pytest.skip("example-robot-data not installed")
+    expected = {"ur5": (6, [150, 150, 150, 28, 28, 28]), "panda": (7, [87, 87, 87, 87, 12, 12, 12])}
+    for name, (dof, effort) in expected.items():
+        scn = suites.Scenario(name, f"erd:{name}", "random:1", velocity_limits="robot")
+        robot = suites.build_robot(scn)
+        assert robot.dof == dof
+        np.testing.assert_array_equal(robot.torque_upper, effort)
+        assert np.isfinite(robot.velocity_limits).all() and not robot.has_viscous
+        q = suites.build_path(scn, robot).q(np.linspace(0, 1, 201))
+        lo, hi = robot.model.lowerPositionLimit, robot.model.upperPositionLimit
+        assert (q.min(axis=0) >= lo - 0.2).all() and (q.max(axis=0) <= hi + 0.2).all()  # spline overshoot only

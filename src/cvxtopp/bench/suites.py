@@ -385,7 +385,11 @@ def load_suite(spec: str) -> Suite:
 
 # ----------------------------------------------------------------------------- building the objects
 def _erd_root() -> Path | None:
-    """The ``robots`` folder of an installed example-robot-data, or None-free: raise if missing."""
+    """The ``robots`` folder of an installed example-robot-data; None when it is not installed.
+
+    Release 6 ships only data (no Python module), found through the distribution's files; older releases ship
+    ``example_robot_data.getModelPath``.
+    """
     try:
         dist = distribution("example-robot-data")
     except PackageNotFoundError:
@@ -397,8 +401,9 @@ def _erd_root() -> Path | None:
     try:  # older releases ship a Python module that knows its model folder
         import example_robot_data  # type: ignore[import-not-found]
 
-        root = Path(example_robot_data.getModelPath("ur_description/urdf/ur5_robot.urdf")) / "example-robot-data"
-        return root / "robots" if (root / "robots").is_dir() else None
+        probe = "ur_description/urdf/ur5_robot.urdf"
+        root = Path(example_robot_data.getModelPath(probe))  # the folder that contains ``probe``
+        return root if (root / probe).is_file() else None
     except Exception:  # noqa: BLE001 - any failure means "not available"
         return None
 
