@@ -69,7 +69,7 @@ def smooth(result: Result, method: str = "improved-bezier", **options: object) -
         ``"none"``, ``"bezier"`` or ``"improved-bezier"`` (see :func:`available_smoothers`).
     **options
         Fields of :class:`~cvxtopp.smoothing.bezier.BezierOptions` (``mse_tolerance``, ``min_points``,
-        ``violation_tol``, ``rule``, ``local_resolve``).
+        ``violation_tol``, ``rule``, ``local_resolve``, ``jump_target``, ``jump_accept``, ``window_penalty_max``).
 
     Returns
     -------
@@ -126,6 +126,8 @@ def _run_bezier(result: Result, name: str, improved: bool, options: dict[str, ob
         "min_points": opts.min_points,
         "violation_tol": opts.violation_tol,
         "local_resolve": opts.local_resolve,
+        "jump_accept": opts.jump_accept,
+        "window_penalty_max": opts.window_penalty_max,
         "switch_threshold": opts.rule.threshold,
     }
     return result.with_profile(

@@ -38,7 +38,8 @@ When no candidate is admissible, these repairs are tried in order until one is:
 a. p1 lowered by 0.5, 1 and 2 times its depth below the profile (the ends are chosen again);
 b. the window shrunk (each side's point count halved, lines refitted) with a. again, while each side keeps
    ≥ ``min_points`` points;
-c. (``local_resolve``, no viscous friction) the window re-solved by the smooth-SOCP with torque-jump bound
+c. (``local_resolve``, no viscous friction; also tried when the best curve still leaves a torque jump above
+   ``jump_accept``, and then kept only if smoother) the window re-solved by the smooth-SOCP with torque-jump bound
    δ ∈ {0.1, 0.2, 0.5} on the window, with b and the neighbouring s̈ fixed at both ends, for the window grown
    ×1, ×2, ×4 about its centre and last from the previous window's start to the path end (a window never
    starts inside an earlier one; it takes that one in). This is needed at notches (min-to-max switches):
@@ -309,6 +310,9 @@ class BezierOptions:
     jump_target : float
         Torque jump [τmax] below which window candidates count as equally smooth and the one losing the least
         time wins (dimensionless).
+    jump_accept : float
+        When the best curve leaves a torque jump above this [τmax], repair c is tried as well and the smoother
+        of the two is kept (dimensionless).
     window_penalty_max : float
         Largest time one window may add, as a fraction of the profile's duration (dimensionless); a candidate
         (curve or local re-solve) that costs more is not used.
@@ -323,6 +327,7 @@ class BezierOptions:
     rule: SwitchRule = field(default_factory=SwitchRule)
     local_resolve: bool = True
     jump_target: float = 0.05
+    jump_accept: float = 0.1
     window_penalty_max: float = 0.005
 
     def __post_init__(self) -> None:
@@ -569,12 +574,44 @@ def _smooth_one(
     opts: BezierOptions,
     previous: Sequence[Window] = (),
 ) -> Window:
-    """Try the candidates of the repair rule in order; return the first admissible one."""
+    """Try the candidates of the repair rule in order (curve, repairs a–b, then c when needed)."""
+    curve = _bezier_window(problem, gain, b, sw, left, right, improved, opts)
+    if curve is not None and (curve.jump <= opts.jump_accept or not opts.local_resolve):
+        return curve
+    rough = curve is not None
+    local = _resolved_window(problem, gain, b, sw, left, right, opts, previous, rough) if opts.local_resolve else None
+    if local is not None and (curve is None or local.jump < curve.jump):
+        return local
+    if curve is not None:
+        return curve
+    base = _window_violation(problem, b, left.nodes[0], right.nodes[1])
+    return Window(
+        sw,
+        (sw.first, sw.last),
+        left,
+        right,
+        None,
+        f"every candidate window violated the limits or cost more than {opts.window_penalty_max:g} of the "
+        f"duration (worst violation before smoothing {base:.2g}); original kept there",
+        0.0,
+        np.nan,
+    )
+
+
+def _bezier_window(
+    problem: Problem,
+    gain: np.ndarray,
+    b: np.ndarray,
+    sw: Switch,
+    left: SideFit,
+    right: SideFit,
+    improved: bool,
+    opts: BezierOptions,
+) -> Window | None:
+    """The curve on the MSE window, with repairs a (lower p1) and b (shrink); None when nothing is admissible."""
     s = problem.s
     sd = np.sqrt(b)
     shrunk = False
-    full, full_left, full_right = (left.nodes[0], right.nodes[1]), left, right
-    base = _window_violation(problem, b, *full)
     while True:
         p1, crossed = _intersection(sw, left, right, s)
         depth = max(float(np.interp(p1[0], s, sd)) - p1[1], 0.0)
@@ -596,63 +633,76 @@ def _smooth_one(
             )
         n_left, n_right = left.points // 2, right.points // 2
         if min(n_left, n_right) < opts.min_points:
-            break
+            return None
         shrunk = True
         left = _refit(s, sd, n_left, sw.first, -1)
         right = _refit(s, sd, n_right, sw.last, +1)
-    if opts.local_resolve:
-        N = s.shape[0] - 1
-        centre, half = 0.5 * (full[0] + full[1]), 0.5 * (full[1] - full[0])
-        spans = [
-            (int(max(0, np.floor(centre - g * half))), int(min(N, np.ceil(centre + g * half))), f"window x{g:g}")
-            for g in LOCAL_GROWTH
-        ]
+
+
+def _resolved_window(
+    problem: Problem,
+    gain: np.ndarray,
+    b: np.ndarray,
+    sw: Switch,
+    left: SideFit,
+    right: SideFit,
+    opts: BezierOptions,
+    previous: Sequence[Window],
+    rough: bool,
+) -> Window | None:
+    """Repair c: the window re-solved by the smooth-SOCP (first admissible span and δ); None if none is.
+
+    ``rough``: a curve was admissible but left a jump above ``jump_accept``; then only the window grown ×1, ×2,
+    ×4 is tried (not the last-resort span to the path end).
+    """
+    s = problem.s
+    N = s.shape[0] - 1
+    full = (left.nodes[0], right.nodes[1])
+    centre, half = 0.5 * (full[0] + full[1]), 0.5 * (full[1] - full[0])
+    spans = [
+        (int(max(0, np.floor(centre - g * half))), int(min(N, np.ceil(centre + g * half))), f"window x{g:g}")
+        for g in LOCAL_GROWTH
+    ]
+    if not rough:
         # last resort: from the previous window's start (or the path start) to the path end. A notch
         # (min-to-max switch) of a time-optimal profile sits on the maximum velocity curve between a decelerating
         # arc that ends there (the boundary of the controllable set) and the fastest arc that starts there; both
         # are forced, so a jump-free profile must leave the original before the previous peak and may rejoin it
         # only after the next one — in practice the rest of the path.
         spans.append((previous[-1].nodes[0] if previous else 0, N, "from the previous window to the path end"))
-        for i0, i2, how in spans:
-            absorbed = [w for w in previous if w.nodes[1] > i0]
-            if absorbed:  # never start inside an earlier window: take it in whole
-                i0 = min(i0, *(w.nodes[0] for w in absorbed))
-            allowed = max(opts.violation_tol, _window_violation(problem, b, i0, i2))
-            for delta in LOCAL_JUMPS:
-                trial = _local_resolve(problem, b, i0, i2, delta)
-                if trial is None:
-                    continue
-                viol = _window_violation(problem, trial, i0, i2)
-                if viol > allowed:
-                    continue
-                loss = profile_duration(s[i0 : i2 + 1], trial[i0 : i2 + 1]) - profile_duration(
-                    s[i0 : i2 + 1], b[i0 : i2 + 1]
-                )
-                if loss > opts.window_penalty_max * profile_duration(s, b):
-                    continue
-                return Window(
-                    sw,
-                    (i0, i2),
-                    full_left,
-                    full_right,
-                    None,
-                    f"no Bezier window met the limits; nodes {i0}-{i2} ({how}"
-                    + (f", taking in the window at s={absorbed[0].switch.s:.4g}" if absorbed else "")
-                    + f") re-solved locally by smooth-SOCP with δ={delta:g}",
-                    viol,
-                    _window_jump(gain, s, trial, i0, i2),
-                    trial[i0 : i2 + 1].copy(),
-                )
-    return Window(
-        sw,
-        (sw.first, sw.last),
-        left,
-        right,
-        None,
-        f"every candidate window violated the limits (worst before smoothing {base:.2g}); original kept there",
-        0.0,
-        np.nan,
-    )
+    budget = opts.window_penalty_max * profile_duration(s, b)
+    why = "the best curve left a torque jump above the acceptance bar" if rough else "no Bezier window met the limits"
+    for i0, i2, how in spans:
+        absorbed = [w for w in previous if w.nodes[1] > i0]
+        if absorbed:  # never start inside an earlier window: take it in whole
+            i0 = min(i0, *(w.nodes[0] for w in absorbed))
+        allowed = max(opts.violation_tol, _window_violation(problem, b, i0, i2))
+        for delta in LOCAL_JUMPS:
+            trial = _local_resolve(problem, b, i0, i2, delta)
+            if trial is None:
+                continue
+            viol = _window_violation(problem, trial, i0, i2)
+            if viol > allowed:
+                continue
+            loss = profile_duration(s[i0 : i2 + 1], trial[i0 : i2 + 1]) - profile_duration(
+                s[i0 : i2 + 1], b[i0 : i2 + 1]
+            )
+            if loss > budget:
+                continue
+            return Window(
+                sw,
+                (i0, i2),
+                left,
+                right,
+                None,
+                f"{why}; nodes {i0}-{i2} ({how}"
+                + (f", taking in the window at s={absorbed[0].switch.s:.4g}" if absorbed else "")
+                + f") re-solved locally by smooth-SOCP with δ={delta:g}",
+                viol,
+                _window_jump(gain, s, trial, i0, i2),
+                trial[i0 : i2 + 1].copy(),
+            )
+    return None
 
 
 def _refit(s: np.ndarray, sd: np.ndarray, n: int, start: int, step: int) -> SideFit:

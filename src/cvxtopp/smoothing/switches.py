@@ -17,8 +17,9 @@ Rule (documented, scale free):
    local median is ≈ 1 and it never counts.
 3. **Clusters.** Candidates at most ``merge_gap`` nodes apart form one switch (a spike or a short chatter
    at a switch is one discontinuity in the sense of the seed: one window smooths it).
-4. **Discontinuity, not a kink.** A cluster counts only when its largest |Δa_k| is ≥ ``edge_ratio`` times
-   the larger of |Δa_{k−2}| and |Δa_{k+2}|, two nodes either side of it. A true switch changes s̈ within one
+4. **Discontinuity, not a kink.** A cluster counts when its candidates jump both ways (a spike), or else
+   when its largest |Δa_k| is ≥ ``edge_ratio`` times the larger of |Δa_{k−2}| and |Δa_{k+2}|, two nodes
+   either side of it. A true switch changes s̈ within one
    interval (or two, when the switch falls inside an interval and that interval's s̈ is in between), so two
    nodes away the differences are small again. Where s̈ is continuous but steep — a *kink*, where the binding
    joint changes and ds̈/ds jumps — the differences decay over many nodes, |Δa_k| ≤ Lip(a)·Δ_k is O(Δ) and
@@ -177,7 +178,8 @@ def detect_switches(
         jump = float(da[first - 1 : last].max())
         peak = first - 1 + int(np.argmax(da[first - 1 : last]))  # index into da
         around = [da[i] for i in (peak - 2, peak + 2) if 0 <= i < da.shape[0]]
-        if jump < rule.edge_ratio * max(around, default=0.0):
+        both_signs = bool((signed[np.asarray(g) - 1] > 0).any() and (signed[np.asarray(g) - 1] < 0).any())
+        if not both_signs and jump < rule.edge_ratio * max(around, default=0.0):
             continue
         signs = np.sign(signed[np.asarray(g) - 1])
         if (signs > 0).any() and (signs < 0).any():
