@@ -757,6 +757,18 @@ def _findings(
                 f"At N = {runtime.index[-1]} the fastest run is {fast} ({last[fast]:.3g} s) and the slowest {slow}"
                 f" ({last[slow]:.3g} s), a ratio of {last[slow] / last[fast]:.1f}."
             )
+    base_socp = ok[(ok["method"] == "socp") & (ok["smoother"] == "none") & (ok["solver"] == "CLARABEL")]
+    for (robot, path, n), grp in base_socp.groupby(["robot", "path", "N"]):
+        plain = grp[grp["limits"] == "torque"]
+        if plain.empty:
+            continue
+        t0 = float(plain["duration"].iloc[0])
+        for _, r in grp[grp["limits"] != "torque"].iterrows():
+            iters = f", {r['friction_iterations']} convex–concave iterations" if r["friction_iterations"] > 0 else ""
+            out.append(
+                f"Limits on {robot}/{path}, N = {n} (SOCP): torque only {t0:.6f} s → {r['limits']}"
+                f" {r['duration']:.6f} s ({_pct(r['duration'] / t0 - 1, 2)}{iters})."
+            )
     socp = frame[(frame["method"] == "socp") & (frame["smoother"] == "none")]
     for solver in sorted(set(socp["solver"]) - {"CLARABEL"}):
         sub = socp[socp["solver"] == solver]
