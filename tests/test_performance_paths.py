@@ -231,3 +231,26 @@ def test_pruned_rows_never_bind(arm6_torque) -> None:
     assert dropped.any()
     assert np.all(values[dropped] <= rows.hi[dropped] + tol.GRID_VIOLATION)
     assert np.all(values[dropped] <= vmax[dropped] + tol.GRID_VIOLATION)  # the box really bounds the row
+
+
+def test_direct_socp_cascade_falls_back_and_keeps_raw_status(monkeypatch, circle100) -> None:
+    """A first attempt that stops early (MaxIterations) is retried; the winning status is Clarabel's own."""
+    import cvxtopp.formulations.socp as socp
+
+    reference = ct.solve(circle100, "socp").duration
+    monkeypatch.setattr(socp, "DIRECT_SETTINGS", {**socp.DIRECT_SETTINGS, "max_iter": 3})
+    model = DirectClarabelSocp(circle100)
+    out = model.solve()
+    assert model.attempts[0] == "direct:MaxIterations" and len(model.attempts) == 2
+    assert out.raw_status == "Solved" and out.iterations > 3
+    assert ct.Profile.from_b(circle100.s, model.b.value).duration == pytest.approx(
+        reference, rel=tol.FAST_PATH_DURATION_REL
+    )
+    # every direct attempt stopped early: the CVXPY model is the last resort
+    for name in ("FALLBACK_SETTINGS", "SHORT_STEP_SETTINGS"):
+        monkeypatch.setattr(socp, name, {**getattr(socp, name), "max_iter": 3})
+    model = DirectClarabelSocp(circle100)
+    out = model.solve()
+    assert model.attempts[-1] == "cvxpy:Solved" and len(model.attempts) == 4
+    result = ct.solve(circle100, "socp")
+    assert result.status == "optimal" and result.duration == pytest.approx(reference, rel=tol.FAST_PATH_DURATION_REL)

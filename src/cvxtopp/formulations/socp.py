@@ -87,6 +87,10 @@ CLARABEL_STATUS = {
 DIRECT_SETTINGS: dict[str, object] = {"tol_feas": 1e-7, "iterative_refinement_enable": False}
 #: the second attempt when the first does not end "Solved": Clarabel's defaults with tol_feas 1e-7.
 FALLBACK_SETTINGS: dict[str, object] = {"tol_feas": 1e-7}
+#: the third: shorter steps (measured at N = 30000: "AlmostSolved" with the first settings, "Solved" here).
+SHORT_STEP_SETTINGS: dict[str, object] = {"tol_feas": 1e-7, "max_step_fraction": 0.9}
+#: the CVXPY model is the last resort only up to this N (its compile alone takes seconds beyond)
+CVXPY_FALLBACK_MAX_N = 20000
 
 
 def point_bounds(
@@ -137,6 +141,33 @@ def point_bounds(
     return b_lo, b_hi, a_lo, a_hi
 
 
+def _accel_limited(problem: Problem, cap: np.ndarray, rows: object) -> np.ndarray:
+    """A cheap estimate of the optimal b (N+1,), used only to scale the SOCP's variables.
+
+    b rises from b_0 at most as fast as the largest admissible s̈ at rest allows and falls into b_N likewise,
+    under ``cap``: x_{k+1} = min(cap_{k+1}, x_k + 2Δ_k·ā_k) has the closed form
+    x_k = D_k + min_{j ≤ k}(c_j − D_j) with D the cumulative sum of 2Δ·ā (a running minimum); the
+    backward sweep is the same from the end. Where the optimum stays far below the maximum velocity curve
+    (slow, torque-starved robots) this keeps β = b/σ and the interval-time variables O(1).
+    """
+    F, lo, hi = rows.F, rows.lo, rows.hi  # type: ignore[attr-defined]
+    nz = F != 0.0
+    Fs = np.where(nz, F, 1.0)
+    up = np.where(nz, np.where(F > 0, hi, lo) / Fs, np.inf).min(axis=1)  # max s̈ at b̂ = 0
+    down = np.where(nz, np.where(F > 0, lo, hi) / Fs, -np.inf).max(axis=1)  # min s̈ at b̂ = 0
+    two_delta = 2.0 * problem.delta
+    floor = 1e-12 * max(1.0, float(np.max(cap)))
+    rise = two_delta * np.clip(np.where(np.isfinite(up), up, np.inf), floor, float(np.max(cap)))
+    fall = two_delta * np.clip(np.where(np.isfinite(down), -down, np.inf), floor, float(np.max(cap)))
+    c = cap.copy()
+    c[0], c[-1] = problem.b_start, problem.b_end
+    D = np.concatenate([[0.0], np.cumsum(rise)])
+    forward = D + np.minimum.accumulate(c - D)
+    E = np.concatenate([[0.0], np.cumsum(fall[::-1])])  # from the end
+    backward = (E + np.minimum.accumulate(c[::-1] - E))[::-1]
+    return np.minimum(forward, backward)
+
+
 class _BValue:
     """Holds the latest b (N+1,) of the direct path, read like a CVXPY variable's ``.value``."""
 
@@ -182,7 +213,12 @@ class DirectClarabelSocp:
         sig[-1] = min(sig[-1], sig[-2])  # b_0, b_N are fixed: scale them like their neighbours
         sig[0] = min(sig[0], sig[1])
         top = float(np.max(sig[np.isfinite(sig)], initial=1.0))
-        sig = np.clip(np.where(np.isfinite(sig), sig, top), 1e-6 * max(top, 1e-12), None)
+        sig = np.where(np.isfinite(sig), sig, top)
+        sig = np.minimum(sig, _accel_limited(problem, sig, rows))
+        sig[-1] = max(sig[-1], sig[-2])
+        sig[0] = max(sig[0], sig[1])
+        top = float(np.max(sig, initial=1.0))
+        sig = np.clip(sig, 1e-6 * max(top, 1e-12), None)
         self.sigma = sig
         F, G = rows.F, rows.G
         with np.errstate(invalid="ignore"):  # F = 0 with an unbounded a-box: the a term is 0
@@ -312,14 +348,17 @@ class DirectClarabelSocp:
         """Solve; sets ``self.b.value``; Clarabel's status is kept verbatim.
 
         Cascade: the fast settings; if that does not end "Solved" (and is not infeasible), Clarabel with
-        iterative refinement (:data:`FALLBACK_SETTINGS`); if still not "Solved", the CVXPY model. The first
+        iterative refinement (:data:`FALLBACK_SETTINGS`), then with shorter steps
+        (:data:`SHORT_STEP_SETTINGS`), then (N ≤ :data:`CVXPY_FALLBACK_MAX_N`) the CVXPY model. The first
         "Solved" outcome wins, else the last one with a solution; iterations and seconds add up.
         """
-        steps = (
+        steps = [
             lambda: self._attempt(DIRECT_SETTINGS),
             lambda: self._attempt(FALLBACK_SETTINGS),
-            self._cvxpy_attempt,
-        )
+            lambda: self._attempt(SHORT_STEP_SETTINGS),
+        ]
+        if self.problem.N <= CVXPY_FALLBACK_MAX_N:
+            steps.append(self._cvxpy_attempt)
         best: tuple[SolveOutcome, np.ndarray | None] | None = None
         seconds, iters = 0.0, 0
         for i, step in enumerate(steps):
