@@ -872,8 +872,10 @@ def rebuild_report(csv_path: str | Path, out: str | Path | None = None) -> Path:
     figs = out / FIG_DIR
     dt = float(info.get("dt", 1e-3))  # type: ignore[arg-type]
 
-    # raw CSV (normalised, atomic)
+    # raw CSV (normalised, atomic); the run's metadata travels with it
     atomic_write_text(out / RESULTS_CSV, frame[list(COLUMNS)].to_csv(index=False))
+    if info and out.resolve() != src.resolve():
+        atomic_write_text(out / RUN_INFO, json.dumps(info, indent=2, ensure_ascii=False) + "\n")
 
     repro, repro_n = _repro_table(frame)
     runtime, slopes, rt_scenario = _runtime_table(frame)
