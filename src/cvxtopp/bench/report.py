@@ -343,11 +343,29 @@ def _fig_sdd(problem: Problem, saved: _Saved, path: Path, title: str) -> str | N
     socp = saved.profile("socp|none|CLARABEL")
     if socp is not None:
         ax.step(s[:-1], socp.a, where="post", color="tab:orange", lw=1.0, ls="--", label="socp optimum")
+    # mark the largest s̈ jumps of the toppra-lp profile, like the seed's Sp1–Sp3 (at least 5 % of the path apart)
+    jumps = np.abs(np.diff(ra.a))
+    picked: list[int] = []
+    for k in np.argsort(jumps)[::-1]:
+        if len(picked) == 3 or jumps[k] < 0.1 * (ra.a.max() - ra.a.min()):
+            break
+        if all(abs(s[k + 1] - s[j + 1]) > 0.05 * (s[-1] - s[0]) for j in picked):
+            picked.append(int(k))
+    for i, k in enumerate(sorted(picked)):
+        ax.axvline(s[k + 1], color="gray", lw=0.8, ls=":")
+        ax.annotate(
+            f"Sp{i + 1}",
+            (s[k + 1], ax.get_ylim()[1]),
+            xytext=(3, -12),
+            textcoords="offset points",
+            fontsize=9,
+            color="dimgray",
+        )
     ax.set_xlabel("path coordinate s [m]" if problem.path.name == "circle" else "path coordinate s [–]")
     ax.set_ylabel("path acceleration s̈ [m/s²]" if problem.path.name == "circle" else "path acceleration s̈ [1/s²]")
     ax.set_xlim(s[0], s[-1])
     ax.set_title(title)
-    ax.legend(loc="upper right")
+    ax.legend(loc="lower right")
     _atomic_savefig(fig, path)
     plt.close(fig)
     return path.name
@@ -906,7 +924,11 @@ def rebuild_report(csv_path: str | Path, out: str | Path | None = None) -> Path:
                     "Phase plane (seed Fig. 6): maximum velocity curve, controllable sets (red), reachable sets (blue)"
                     " and the optimum",
                 ),
-                (_fig_sdd, "fig07_sdd.png", "Path acceleration s̈ of the optimum (seed Fig. 7): bang–bang switches"),
+                (
+                    _fig_sdd,
+                    "fig07_sdd.png",
+                    "Path acceleration s̈ of the optimum (seed Fig. 7), its three largest jumps marked Sp1–Sp3",
+                ),
             ):
                 got = fn(problem, saved, figs / name, f"{caption.split(' (')[0]} — {where}")
                 if got:
