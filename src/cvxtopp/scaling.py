@@ -199,10 +199,12 @@ def flag_stalls(result: Result) -> Result:
     """Warn and add a note when ``result`` stops at an interior grid point it did not have to stop at.
 
     TOPP-RA's greedy forward pass (Pham & Pham 2018) takes the top of each controllable set K_k. On a
-    coarse grid the top of K_k can be reachable only with a control that lands on x_{k+1} = 0; the pass then
-    stops the robot mid-path, and two consecutive zeros make the duration absurd (1e4–1e8 s measured on a
-    random 6-joint chain where the SOCP on the same grid takes 47.5 s). Such a profile satisfies every limit,
-    so it is returned — but never silently: a :class:`StalledProfileWarning` and a note name the grid points.
+    grid the top of K_k can be reachable only with a control that lands on x_{k+1} = 0; the pass then stops
+    the robot mid-path. Measured: on the shipped arm6 (random path, seed 2, N=300) three such stops make
+    toppra-lp 1.1 % slower than the SOCP on the same grid (toppra 0.6 itself gives the same 1.76712 s); on
+    a random 6-joint chain two consecutive zeros made the duration absurd (9.6e6 s; SOCP 47.5 s). Such a
+    profile satisfies every limit, so it is returned — but never silently: a :class:`StalledProfileWarning`
+    and a note name the grid points.
     Results without controllable sets (the SOCP) are returned unchanged: a stop there is part of the optimum.
     """
     K = np.asarray(result.controllable)
@@ -218,8 +220,8 @@ def flag_stalls(result: Result) -> Result:
     where = ", ".join(f"s={s[k]:.6g}" for k in stalled[:5]) + (" …" if stalled.size > 5 else "")
     note = (
         f"{result.method}: the profile stops (ṡ ≈ 0) at {stalled.size} interior grid point(s) ({where}) although"
-        f" the controllable sets allow moving; duration {result.duration:.6g} s is an artefact of the greedy"
-        " pass on this grid (try socp or a finer grid)"
+        f" the controllable sets allow moving on: the greedy pass's trap on this grid, which inflates the duration"
+        f" ({result.duration:.6g} s; try socp or a finer grid)"
     )
     log.warning(note)
     warnings.warn(note, StalledProfileWarning, stacklevel=3)
