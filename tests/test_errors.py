@@ -363,6 +363,16 @@ def test_diagnosis_of_a_feasible_problem(small_problem: ct.Problem) -> None:
     assert diagnose(small_problem).feasible
 
 
+def test_a_contradicted_infeasibility_claim_is_a_solver_error(small_problem: ct.Problem) -> None:
+    """A solver that calls a feasible problem infeasible failed numerically: SolverError, status and stage kept."""
+    from cvxtopp.diagnose import infeasible_error
+
+    err = infeasible_error(small_problem, "toppra-lp", "CLARABEL", "PrimalInfeasible", stage=7)
+    assert isinstance(err, ct.SolverError)
+    assert (err.method, err.solver, err.status, err.stage) == ("toppra-lp", "CLARABEL", "PrimalInfeasible", 7)
+    assert "stage 7" in str(err)
+
+
 @pytest.fixture(scope="module")
 def slow_arm() -> ct.Robot:
     return ct.Robot.two_link().with_limits(velocity_limits=(2.0, 2.0), acceleration_limits=1.0)

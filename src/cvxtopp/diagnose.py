@@ -81,6 +81,8 @@ class Diagnosis:
         Caveats (viscous friction left out of the stage LPs).
     method, solver, status : str
         Who asked: the formulation, its solver and the solver's own status ("" when called directly).
+    stage : int
+        The stage at which the asking formulation saw the failure (-1: whole problem or unknown).
     """
 
     kind: str
@@ -96,6 +98,7 @@ class Diagnosis:
     method: str = ""
     solver: str = ""
     status: str = ""
+    stage: int = -1
 
     @property
     def feasible(self) -> bool:
@@ -147,7 +150,8 @@ class Diagnosis:
         """The exception to raise: InfeasibleError (or SolverError when the diagnosis found it feasible)."""
         if self.kind == "feasible":
             detail = "infeasible per the solver, but exact LPs on the same rows found an admissible time law"
-            return SolverError(self.method or "?", self.solver or "?", self.status or "infeasible", detail=detail)
+            status = self.status or "infeasible"
+            return SolverError(self.method or "?", self.solver or "?", status, stage=self.stage, detail=detail)
         exc = InfeasibleError(self.message, index=self.index, s=self.s, joint=self.joint)
         exc.diagnosis = self  # type: ignore[attr-defined]  # lets callers re-express it in other units
         return exc
@@ -344,7 +348,7 @@ def _extreme_into(stages: _Stages, k: int, target: np.ndarray, sign: float) -> f
     return float(res.x[1]) if res.status == 0 else None
 
 
-def infeasible_error(problem: Problem, method: str, solver: str, status: str) -> CvxtoppError:
+def infeasible_error(problem: Problem, method: str, solver: str, status: str, stage: int = -1) -> CvxtoppError:
     """The error a formulation raises when its solver reports infeasibility.
 
     Runs :func:`diagnose`. Returns an :class:`InfeasibleError` carrying the first empty grid index, its s
@@ -354,7 +358,7 @@ def infeasible_error(problem: Problem, method: str, solver: str, status: str) ->
     """
     context = f"{method}/{solver} ({status})"
     try:
-        diagnosis = diagnose(problem, method, solver, status)
+        diagnosis = dataclasses.replace(diagnose(problem, method, solver, status), stage=int(stage))
     except Exception as exc:  # the diagnosis must never hide the original failure
         log.warning("infeasibility diagnosis failed: %s", exc)
         return InfeasibleError(f"{context}: no admissible time law on this grid (diagnosis failed: {exc})")

@@ -372,7 +372,7 @@ class _Passes:
             return None
         if out.status.startswith("infeasible"):
             log.info("%s: the %s became empty at stage %d; diagnosing", METHOD, what, k)
-            return infeasible_error(self.problem, METHOD, self.stage.name, f"{what} empty at stage {k}")
+            return infeasible_error(self.problem, METHOD, self.stage.name, f"{what} empty at stage {k}", stage=k)
         check_outcome(out, METHOD, self.stage.name, stage=k)  # raises SolverError
         return None
 
