@@ -98,18 +98,22 @@ class Run:
     seconds: float
     duration: float
     status: str
+    solve_s: float = float("nan")  # cvxtopp only: Result.timings.solve_s
+    build_s: float = float("nan")  # cvxtopp only: Result.timings.build_s
 
 
 def _duration(s: np.ndarray, b: np.ndarray) -> float:
     return ct.Profile.from_b(s, np.maximum(b, 0.0)).duration
 
 
-def run_ours(robot: ct.Robot, path: ct.JointPath, N: int, method: str, solver: str | None) -> Run:
+def run_ours(robot: ct.Robot, path: ct.JointPath, N: int, method: str, solver: str | None, **options: object) -> Run:
     t0 = time.perf_counter()
     problem = ct.Problem(robot, path, N)
-    options = {"reachable": False} if method == "toppra-lp" else {}
+    if method == "toppra-lp":
+        options["reachable"] = False
     result = ct.solve(problem, method, solver=solver, **options)
-    return Run(time.perf_counter() - t0, result.duration, result.solver_status)
+    seconds = time.perf_counter() - t0
+    return Run(seconds, result.duration, result.solver_status, result.timings.solve_s, result.timings.build_s)
 
 
 def run_toppra(robot: ct.Robot, path: ct.JointPath, N: int) -> Run:
@@ -183,6 +187,11 @@ def _importable(module: str) -> bool:
 
 Tool = Callable[[ct.Robot, ct.JointPath, int], Run]
 
+BEFORE_SOCP = "before: socp via the CVXPY model"
+BEFORE_RA = "before: toppra-lp via CVXPY DPP re-solves"
+#: default --max-n: the slow "before" rows stop at N = 1000
+DEFAULT_MAX_N = {BEFORE_SOCP: 1000, BEFORE_RA: 1000}
+
 
 def tools() -> tuple[dict[str, Tool], list[str]]:
     """The tools to time (name → runner) and notes on the skipped ones."""
@@ -190,6 +199,9 @@ def tools() -> tuple[dict[str, Tool], list[str]]:
         "cvxtopp socp": lambda r, p, n: run_ours(r, p, n, "socp", None),
         "cvxtopp toppra-lp (CLARABEL)": lambda r, p, n: run_ours(r, p, n, "toppra-lp", None),
         "cvxtopp toppra-lp (exact)": lambda r, p, n: run_ours(r, p, n, "toppra-lp", "exact"),
+        # the paths before issue 6, for the "what it bought" ratios (N ≤ 1000 by default: --max-n)
+        BEFORE_SOCP: lambda r, p, n: run_ours(r, p, n, "socp", None, socp_backend="cvxpy"),
+        BEFORE_RA: lambda r, p, n: run_ours(r, p, n, "toppra-lp", None, direct=False),
     }
     notes = []
     if _importable("toppra"):
@@ -217,7 +229,7 @@ def measure(grids: list[int], repeats: int, skip: dict[str, int]) -> tuple[dict,
             if N > skip.get(name, sys.maxsize):
                 notes.append(f"{name} at N={N}: skipped (--max-n)")
                 continue
-            best, run = np.inf, None
+            best, run, best_run = np.inf, None, None
             for _ in range(repeats):
                 gc.collect()
                 try:
@@ -226,9 +238,10 @@ def measure(grids: list[int], repeats: int, skip: dict[str, int]) -> tuple[dict,
                     notes.append(f"{name} at N={N}: {type(exc).__name__}: {exc}")
                     run = None
                     break
-                best = min(best, run.seconds)
-            if run is not None:
-                table[(name, N)] = (best, run.duration, run.status)
+                if run.seconds < best:
+                    best, best_run = run.seconds, run
+            if run is not None and best_run is not None:
+                table[(name, N)] = (best, run.duration, run.status, best_run.solve_s, best_run.build_s)
                 log.info("%-30s N=%6d  %.4f s  T=%.9f  %s", name, N, best, run.duration, run.status)
     return table, notes, robot.name
 
@@ -241,11 +254,56 @@ def exponent(table: dict, name: str, n0: int, n1: int) -> float:
 
 
 # ---------------------------------------------------------------------------------------------- report
+#: what each lever bought, measured while building them (not re-measured by this script)
+LEVERS = """
+## What each lever bought (development measurements, not re-run by this script)
+
+Measured on this 2-core machine while other developers were working (CPU time via ``time.process_time``
+where wall time was too noisy), shipped arm6 URDF, ``random_waypoints(6, seed=…)``, N = 1000, collocation.
+
+**SOCP** (``socp``, Clarabel). Before: the CVXPY model, 3002 variables, 19006 rows, 47 iterations, ≈ 0.23 s
+(27 ms CVXPY compile, 165 ms Clarabel). With URDF velocity limits: 9 of 10 seeds "AlmostSolved", 1 "Solved",
+32–200 iterations.
+
+| lever | effect |
+|---|---|
+| assemble Clarabel data directly (no CVXPY), ``DirectClarabelSocp`` | build 27 ms → 3–5 ms |
+| drop rows that provably cannot bind (box around each point's set) | 12000 torque rows → 4000–5800 |
+| scale b by the max. velocity curve; drop the caps it implies | velocity caps: 10/10 "Solved" (was 1/10) |
+| Clarabel ``tol_feas = 1e-7`` (rows normalised; the need is 1e-6) | torque only: 7 "AlmostSolved" → 0 |
+| iterative refinement off (back on in the fallback) | 113 ms → 52 ms CPU |
+| fix e_0 = ṡ_start, e_N = ṡ_end (zero-cone rows) | iterations 24–43 → 15–23; T as the model to 5e-8 |
+| interleave variables and rows by stage (banded KKT) | 123 → 79 ms (N=1000), 2.9 → 1.27 s (N=10⁴) |
+| scale b by an acceleration-limited estimate (slow robots) | 7-DoF chain, T = 150 s: excess 7.6e-6 → 2e-8 |
+| cascade: fast → refinement → short steps → CVXPY (N ≤ 2e4) | N = 30000: "Solved" at the 2nd step |
+
+After: 10/10 seeds "Solved" with velocity limits (14–16 iterations) and 10/10 torque-only (15–21), durations
+equal to the CVXPY model to ≤ 5e-8 relative, grid_violation 0. ``socp_backend="cvxpy"`` selects the model.
+
+**TOPP-RA stage LPs through CVXPY + Clarabel.** Before: ≈ 1.1 ms per LP (CVXPY's DPP re-solve: parameter
+canonicalisation and ``solve_via_data`` per LP). After: the parameter→data map is read once from the compiled
+problem (52 probes, 50–120 ms, independent of N) and each LP is Clarabel's ``update`` + ``solve`` on that data:
+≈ 50 µs per LP (≈ 35 µs of it inside Clarabel, ~10 iterations with tolerances 1e-10). The forward pass's
+boundary "relax" retry now needs 1e-10 (was up to 1e-7). ``direct=False`` selects the DPP path.
+
+**Exact stage backend** (``--solver exact``): Fourier–Motzkin projection of each 2-variable LP, numba kernels
+for whole passes: all three passes at N = 1000 in ≈ 0.6 ms, so its end-to-end time is the pinocchio
+coefficients (≈ 5 ms). The first call in a process loads the compiled kernels from numba's cache (≈ 0.3–0.6 s;
+the very first compile ≈ 2–3 s); without numba the same code runs as plain Python.
+
+**Left as it is.** ``dynamics.py``: three RNEA calls per point (≈ 5 µs a point) are the floor for the exact
+backend; pinocchio has no batched RNEA in Python, so there is nothing to vectorise. SOCP time per Clarabel
+iteration grows faster than N between 1000 and 10000 (2.2 → 41 ms, 19×): every phase grows alike, including
+O(n) vector operations, so the KKT working set leaving the cache is the cause, not fill-in.
+"""
+
 RATIOS = (
     ("cvxtopp socp", "copp copp2_socp", 0.5),
     ("cvxtopp toppra-lp (exact)", "toppra seidel", 1.0),
     ("cvxtopp toppra-lp (exact)", "copp topp2_ra", None),
     ("cvxtopp toppra-lp (CLARABEL)", "toppra seidel", None),
+    ("cvxtopp socp", BEFORE_SOCP, None),
+    ("cvxtopp toppra-lp (CLARABEL)", BEFORE_RA, None),
 )
 
 
@@ -311,6 +369,17 @@ def report(table: dict, grids: list[int], repeats: int, notes: list[str], robot:
             else:
                 cells.append("—")
         lines.append(f"| {ours} / {peer} | " + " | ".join(cells) + f" | {'≤ ' + str(target) if target else ''} |")
+    lines += ["", "## Inside cvxtopp's best runs: build and solve time (Result.timings)", ""]
+    lines.append("| tool | N | build [ms] | solve [ms] | solve / N [ms per stage] | per LP [µs] (3 LPs a stage) |")
+    lines.append("|---|---|---|---|---|---|")
+    for name in names:
+        for n in grids:
+            if (name, n) in table and name.startswith(("cvxtopp", "before")):
+                _, _, _, solve_s, build_s = table[(name, n)]
+                per_lp = f"{1e6 * solve_s / (3 * n):.1f}" if "toppra-lp" in name else ""
+                lines.append(
+                    f"| {name} | {n} | {1e3 * build_s:.2f} | {1e3 * solve_s:.2f} | {1e3 * solve_s / n:.4f} | {per_lp} |"
+                )
     lines += ["", "## Durations T [s] of the returned profiles", ""]
     lines.append("| tool | " + " | ".join(f"N = {n}" for n in grids) + " |")
     lines.append("|---" * (len(grids) + 1) + "|")
@@ -325,6 +394,7 @@ def report(table: dict, grids: list[int], repeats: int, notes: list[str], robot:
     ]
     if notes:
         lines += ["", "## Notes", ""] + [f"- {n}" for n in notes]
+    lines += ["", LEVERS.strip()]
     out_dir.mkdir(parents=True, exist_ok=True)
     figure(table, grids, out_dir / "performance.png", robot)
     target = out_dir / "performance.md"
@@ -340,9 +410,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--max-n", action="append", default=[], metavar="TOOL=N", help="skip TOOL above N")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
-    warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+    warnings.simplefilter("ignore")  # solver and greedy-pass warnings would drown the table; statuses are in it
     logging.getLogger("toppra").setLevel(logging.ERROR)
-    skip = {k: int(v) for k, v in (item.rsplit("=", 1) for item in args.max_n)}
+    skip = {**DEFAULT_MAX_N, **{k: int(v) for k, v in (item.rsplit("=", 1) for item in args.max_n)}}
     table, notes, robot = measure(args.grids, args.repeats, skip)
     target = report(table, args.grids, args.repeats, notes, robot, args.out)
     print(target)  # noqa: T201 - a script, not the library
