@@ -13,8 +13,10 @@ scheme into the coefficients (Au = F + 2Δ w1 G, Ax = G).
 
 The greedy profile is feasible and its duration is ≥ the SOCP optimum on the same grid.
 
-Each LP shape is built once as a DPP-parametrised CVXPY problem and re-solved with new parameter values
-(:class:`CvxpyStageSolver`). Stage solvers are chosen by name through :data:`STAGE_SOLVERS`.
+Each LP shape is built once as a DPP-parametrised CVXPY problem; with Clarabel its parameter→data map is
+read once and every stage is re-solved through Clarabel's data update (:class:`CvxpyStageSolver`). Stage
+solvers are chosen by name through :data:`STAGE_SOLVERS` (``"exact"``: :mod:`.stage_exact`). A solver with
+whole-pass kernels (``controllable_sets``, ``greedy_forward``, ``reachable_sets``) runs each pass in one call.
 """
 
 from __future__ import annotations
@@ -126,6 +128,8 @@ class _DirectClarabelLP:
         theta0 = rng.uniform(0.5, 1.5, n)
         base = self._data(theta0)
         q0, A0, b0, dims, col = base
+        if col < 0:  # more than one CVXPY variable: the solution map is not a plain slice
+            return
         self._pattern = (A0.indices.copy(), A0.indptr.copy(), A0.shape)
         d0 = np.concatenate([q0, A0.data, b0])
         M = np.empty((d0.size, n))
