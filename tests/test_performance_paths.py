@@ -254,3 +254,14 @@ def test_direct_socp_cascade_falls_back_and_keeps_raw_status(monkeypatch, circle
     assert model.attempts[-1] == "cvxpy:Solved" and len(model.attempts) == 4
     result = ct.solve(circle100, "socp")
     assert result.status == "optimal" and result.duration == pytest.approx(reference, rel=tol.FAST_PATH_DURATION_REL)
+
+
+def test_exact_backend_under_friction_passes(two_link, circle) -> None:
+    """The linearised friction passes (toppra_friction) run on any stage backend: exact equals CVXPY."""
+    robot = two_link.with_limits(coulomb=np.array([1.0, 0.5]), viscous=np.array([0.8, 0.4]))
+    problem = ct.Problem(robot, circle, 40)
+    exact = ct.solve(problem, "toppra-lp", solver="exact")
+    cvx = ct.solve(problem, "toppra-lp")
+    assert exact.status == cvx.status == "optimal"
+    assert exact.duration == pytest.approx(cvx.duration, rel=tol.FAST_PATH_DURATION_REL)
+    assert metrics.grid_violation(problem, exact.profile) <= tol.GRID_VIOLATION
