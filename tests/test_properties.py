@@ -216,3 +216,21 @@ def test_builder_matches_pinocchio_mass_matrix() -> None:
         M = pin.crba(model, data, problem.points.q[k])
         M = np.triu(M) + np.triu(M, 1).T
         assert np.allclose(M @ problem.points.dq[k], problem.points.m[k], atol=tol.PINOCCHIO_IDENTITY)
+
+
+#: drawn by the slow run: K_0's lower end came out 2.3e-9 (interior-point accuracy) above b_start = 0
+K0_EDGE = Chain(
+    ("Z", "X", "X"),
+    (0.5862311547392113, 0.99999, 0.9),
+    (0.5, 4.640785940589375, 4.108218707087834),
+    1.5,
+    5,
+    1.0745845608741944,
+    5,
+    84,
+    "collocation",
+)
+
+
+def test_start_on_the_edge_of_k0() -> None:
+    check(K0_EDGE)

@@ -417,7 +417,9 @@ class _Passes:
                     bounds.append(z[1])
                 lo_k, hi_k = max(bounds[0], 0.0), min(bounds[1], float(d.x_upper[k]))
                 K[k] = (lo_k, max(hi_k, lo_k))
-        tol = 1e-9 * max(1.0, K[0, 1])
+        # the sets' ends come from interior-point LPs, located to ~1e-9 relative (the forward pass widens rows
+        # up to 1e-7 for the same reason): b_start within 1e-7 of K_0 is inside (found by property tests)
+        tol = 1e-7 * max(1.0, K[0, 1])
         if not (K[0, 0] - tol <= p.b_start <= K[0, 1] + tol):
             raise infeasible_error(
                 p, METHOD, self.stage.name, f"ṡ_start outside K_0 = [{np.sqrt(K[0, 0]):.6g}, {np.sqrt(K[0, 1]):.6g}]"
