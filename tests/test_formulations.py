@@ -211,3 +211,31 @@ def test_toppra_lp_matches_toppra(case: str, request) -> None:
     problem, _, ra = request.getfixturevalue(case)
     reference = toppra_duration(problem.robot, problem.path, problem.N)
     assert abs(ra.duration / reference - 1) <= tol.ORACLE_DURATION_REL
+
+
+def test_polish_removes_small_row_excess_exactly(circle_results) -> None:
+    from cvxtopp.formulations.polish import polish
+
+    problem, socp, _ = circle_results
+    b = socp.profile.b.copy()
+    b[1:4] *= 1 + 1e-6  # the interior-point failure mode: small b near a fixed end, slightly too high
+    b[-4:-1] *= 1 + 1e-6
+    assert metrics.grid_violation(problem, ct.Profile.from_b(problem.s, b)) > 1e-10  # really perturbed
+    fixed, moved, ok = polish(problem, b)
+    assert ok and 0 < moved < 1e-6
+    assert metrics.grid_violation(problem, ct.Profile.from_b(problem.s, fixed)) <= 1e-12
+    assert profile_duration(problem.s, fixed) == pytest.approx(profile_duration(problem.s, b), rel=1e-6)
+
+
+def test_a_limit_breaking_solver_result_is_never_optimal(two_link, circle) -> None:
+    from cvxtopp.formulations import conic_solvers
+
+    if "SCS" not in conic_solvers():
+        pytest.skip("SCS not installed")
+    problem = ct.Problem(two_link, circle, 100)
+    with pytest.warns(UserWarning):
+        result = ct.solve(problem, "socp", solver="SCS")
+    violation = metrics.grid_violation(problem, result.profile)
+    assert result.status == "inaccurate" or violation <= tol.GRID_VIOLATION
+    if violation > tol.GRID_VIOLATION:
+        assert any("exceeds a limit" in note for note in result.notes)

@@ -2,11 +2,22 @@
 
 from __future__ import annotations
 
+import logging
+import warnings
+from dataclasses import replace
+
 from .formulations import available_methods, get_formulation
+from .formulations.base import InaccurateWarning
+from .metrics import grid_violation
 from .problem import Problem
 from .result import Result
 
-__all__ = ["solve", "available_methods"]
+log = logging.getLogger(__name__)
+
+__all__ = ["solve", "available_methods", "GRID_VIOLATION_LIMIT"]
+
+#: a result whose limit rows are exceeded by more than this (normalised, DESIGN §2) is never "optimal".
+GRID_VIOLATION_LIMIT = 1e-6
 
 
 def solve(problem: Problem, method: str = "socp", solver: str | None = None, **options: object) -> Result:
@@ -25,8 +36,21 @@ def solve(problem: Problem, method: str = "socp", solver: str | None = None, **o
     Returns
     -------
     Result
-        Never ``None``: failures raise :class:`~cvxtopp.errors.CvxtoppError` subclasses.
+        Never ``None``: failures raise :class:`~cvxtopp.errors.CvxtoppError` subclasses. Every result is
+        re-checked against the limits at the constraint points; one that exceeds them by more than
+        :data:`GRID_VIOLATION_LIMIT` (e.g. from a first-order solver) is marked ``"inaccurate"`` with a note
+        and an :class:`~cvxtopp.formulations.base.InaccurateWarning`, whatever the solver said.
     """
     from .scaling import solve_normalised  # solves on s/λ with max|q′| = 1 when that is better conditioned
 
-    return solve_normalised(problem, get_formulation(method), solver=solver, **options)
+    result = solve_normalised(problem, get_formulation(method), solver=solver, **options)
+    violation = grid_violation(problem, result.profile)
+    if violation > GRID_VIOLATION_LIMIT:
+        msg = (
+            f"{result.method}/{result.solver}: the profile exceeds a limit by {violation:.3g} (relative to the"
+            f" limit) at the constraint points, although the solver said {result.solver_status!r}"
+        )
+        log.warning(msg)
+        warnings.warn(msg, InaccurateWarning, stacklevel=2)
+        result = replace(result, status="inaccurate", notes=(*result.notes, msg))
+    return result

@@ -55,11 +55,14 @@ def polish(problem: Problem, b: np.ndarray) -> tuple[np.ndarray, float, bool]:
     """
     rows = problem.rows
     N = problem.N
+    b_in = np.maximum(np.asarray(b, dtype=float), 0.0)
+    a_in = np.diff(b_in) / (2.0 * problem.delta)
+    if rows.violation(a_in, problem.b_hat(b_in)).max(initial=0.0) == 0.0 and (b_in <= problem.b_upper).all():
+        return b_in, 0.0, True  # already exactly feasible: nothing to move
     w0, w1 = problem.weights
     two_delta = 2.0 * problem.delta[:, None]
     P = -rows.F / two_delta + w0 * rows.G
     Q = rows.F / two_delta + w1 * rows.G
-    b_in = np.maximum(np.asarray(b, dtype=float), 0.0)
     h = rows.H * np.sqrt(np.maximum(problem.b_hat(b_in), 0.0))[:, None]
     lo, hi = rows.lo - h, rows.hi - h
     cap = problem.b_upper

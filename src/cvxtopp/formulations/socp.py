@@ -33,6 +33,7 @@ from ..errors import InfeasibleError, SolverError
 from ..problem import Problem
 from ..result import Profile, Result, Timings
 from .base import CvxpySolve, SolveOutcome, check_outcome, register, resolve_solver
+from .polish import polish
 
 log = logging.getLogger(__name__)
 
@@ -400,6 +401,7 @@ class SocpModel:
         solver_options: dict[str, object] | None = None,
     ) -> None:
         self.problem = problem
+        self.polish_moves: list[float] = []
         rows = problem.rows
         N, _ = rows.F.shape
         options = dict(solver_options or {})
@@ -506,6 +508,10 @@ class SocpModel:
             raise SolverError(method, self.solver, outcome.raw_status, detail="no primal solution returned")
         b = np.maximum(np.asarray(value, dtype=float), 0.0)
         b[0], b[-1] = self.problem.b_start, self.problem.b_end
+        b, moved, ok = polish(self.problem, b)
+        self.polish_moves.append(moved)
+        if not ok:
+            log.warning("%s: the solver's profile was too far from feasible to polish", method)
         return b, outcome
 
     def run(
@@ -607,6 +613,11 @@ def _run(problem: Problem, method: str, solver: str | None, max_jump: float | No
     ccp_max_iter = int(options.pop("ccp_max_iter", 50))  # type: ignore[arg-type]
     model = SocpModel(problem, name, max_jump=max_jump, solver_options=dict(options))
     profile, status, raw, iters, t_solve, history, notes = model.run(method, ccp_tol=ccp_tol, ccp_max_iter=ccp_max_iter)
+    moved = max(model.polish_moves, default=0.0)
+    if moved == float("inf"):
+        notes = (*notes, "feasibility polish impossible: the solver's profile is too far from feasible")
+    elif moved > 1e-9:
+        notes = (*notes, f"feasibility polish moved b by up to {moved:.2g} (relative to max b)")
     settings: dict[str, object] = {"scheme": problem.scheme, "solver_options": dict(options)}
     if max_jump is not None:
         settings["max_jump"] = max_jump
