@@ -70,27 +70,6 @@ def load_robot() -> ct.Robot:
     return ct.Robot.arm6(velocity_limits=np.inf)
 
 
-def toppra_path(path: ct.JointPath):  # noqa: ANN201 - a toppra AbstractGeometricPath
-    """Our JointPath seen through toppra's geometric-path interface (same q(s), q′(s), q″(s))."""
-    import toppra
-
-    class Wrapped(toppra.interpolator.AbstractGeometricPath):
-        def __call__(self, ss, order=0):  # noqa: ANN001, ANN204
-            scalar = np.isscalar(ss)
-            out = path.evaluate(np.atleast_1d(np.asarray(ss, dtype=float)), order)
-            return out[0] if scalar else out
-
-        @property
-        def dof(self) -> int:
-            return path.dof
-
-        @property
-        def path_interval(self) -> np.ndarray:
-            return np.array([path.s_start, path.s_end])
-
-    return Wrapped()
-
-
 @dataclass(frozen=True)
 class Run:
     """One timed end-to-end run: seconds and the duration T [s] of the profile it returned."""
@@ -119,6 +98,8 @@ def run_ours(robot: ct.Robot, path: ct.JointPath, N: int, method: str, solver: s
 def run_toppra(robot: ct.Robot, path: ct.JointPath, N: int) -> Run:
     import toppra.algorithm as algo
     import toppra.constraint as constraint
+
+    from cvxtopp.bench.toppra_adapter import toppra_path
 
     t0 = time.perf_counter()
     model, data = robot.model, robot.model.createData()

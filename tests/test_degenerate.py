@@ -73,23 +73,10 @@ def toppra_reference(robot: ct.Robot, path: ct.JointPath, grid: np.ndarray) -> f
     toppra = pytest.importorskip("toppra")
     import toppra.algorithm as algo
     import toppra.constraint as constraint
-    from toppra.interpolator import AbstractGeometricPath
+
+    from cvxtopp.bench.toppra_adapter import toppra_path
 
     toppra.setup_logging("WARNING")
-
-    class Adapter(AbstractGeometricPath):
-        def __call__(self, s, order=0):
-            arr = np.atleast_1d(np.asarray(s, dtype=float))
-            out = np.asarray(path.evaluate(arr, order), dtype=float)
-            return out if np.ndim(s) else out[0]
-
-        @property
-        def dof(self) -> int:
-            return path.dof
-
-        @property
-        def path_interval(self) -> np.ndarray:
-            return np.array([path.s_start, path.s_end])
 
     model = robot.model
     data = model.createData()
@@ -100,7 +87,7 @@ def toppra_reference(robot: ct.Robot, path: ct.JointPath, grid: np.ndarray) -> f
         np.zeros(robot.dof),
         discretization_scheme=constraint.DiscretizationType.Collocation,
     )
-    instance = algo.TOPPRA([torque], Adapter(), gridpoints=grid, solver_wrapper="seidel")
+    instance = algo.TOPPRA([torque], toppra_path(path), gridpoints=grid, solver_wrapper="seidel")
     _, sd, _ = instance.compute_parameterization(0, 0)
     return profile_duration(grid, sd**2)
 

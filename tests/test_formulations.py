@@ -159,36 +159,12 @@ def test_other_conic_solver_gives_same_optimum(two_link, circle) -> None:
 
 
 # ----------------------------------------------------------------------------- toppra oracle
-toppra = pytest.importorskip  # alias for readability below
-
-
-class _ToppraPath:
-    """Our JointPath seen as a toppra geometric path (same path samples, exactly)."""
-
-    @staticmethod
-    def make(path: ct.JointPath):
-        ta = pytest.importorskip("toppra")
-
-        class Wrapped(ta.interpolator.AbstractGeometricPath):
-            def __call__(self, ss, order=0):
-                out = path._eval(ss, order)
-                return out[0] if np.isscalar(ss) else out
-
-            @property
-            def dof(self):
-                return path.dof
-
-            @property
-            def path_interval(self):
-                return np.array([path.s_start, path.s_end])
-
-        return Wrapped()
-
-
 def toppra_duration(robot: ct.Robot, path: ct.JointPath, n: int) -> float:
     ta = pytest.importorskip("toppra")
     import toppra.algorithm as algo
     import toppra.constraint as constraint
+
+    from cvxtopp.bench.toppra_adapter import toppra_path
 
     ta.setup_logging("WARNING")
     model, data = robot.model, robot.model.createData()
@@ -201,7 +177,7 @@ def toppra_duration(robot: ct.Robot, path: ct.JointPath, n: int) -> float:
         inv_dyn, limits, np.zeros(robot.dof), discretization_scheme=constraint.DiscretizationType.Collocation
     )
     grid = np.linspace(path.s_start, path.s_end, n + 1)
-    instance = algo.TOPPRA([pc], _ToppraPath.make(path), gridpoints=grid, solver_wrapper="seidel")
+    instance = algo.TOPPRA([pc], toppra_path(path), gridpoints=grid, solver_wrapper="seidel")
     _, sd, _ = instance.compute_parameterization(0, 0)
     return profile_duration(grid, sd**2)
 

@@ -63,30 +63,11 @@ def recheck_torques(problem: ct.Problem, s: np.ndarray, sd: np.ndarray) -> float
     return worst
 
 
-def toppra_path(path: ct.JointPath):  # noqa: ANN201 - a toppra AbstractGeometricPath
-    """Our JointPath as a toppra geometric path (``__call__(ss, order)``, ``dof``, ``path_interval``)."""
-    from toppra.interpolator import AbstractGeometricPath
-
-    class Wrapped(AbstractGeometricPath):
-        def __call__(self, path_positions, order=0):  # noqa: ANN001, ANN204
-            ss = np.asarray(path_positions, dtype=float)
-            out = np.asarray(path.evaluate(np.atleast_1d(ss), order), dtype=float)
-            return out[0] if ss.ndim == 0 else out
-
-        @property
-        def dof(self) -> int:
-            return path.dof
-
-        @property
-        def path_interval(self) -> np.ndarray:
-            return np.array([path.s_start, path.s_end])
-
-    return Wrapped()
-
-
 def toppra_duration(problem: ct.Problem, constraints: list, sd_start: float = 0.0, sd_end: float = 0.0) -> float:
     """toppra (seidel) on our grid; T by the same formula Σ 2Δ/(√b_k + √b_{k+1}) on toppra's ṡ."""
     import toppra.algorithm as algo
+
+    from cvxtopp.bench.toppra_adapter import toppra_path
 
     instance = algo.TOPPRA(constraints, toppra_path(problem.path), gridpoints=problem.s, solver_wrapper="seidel")
     instance.compute_parameterization(sd_start, sd_end)

@@ -222,35 +222,12 @@ def plan_unit(scenario: Scenario, N: int, caps: Capabilities) -> list[Task]:
 
 
 # ----------------------------------------------------------------------------- peers
-def _toppra_path(path):  # noqa: ANN001, ANN202 - returns a toppra AbstractGeometricPath
-    """Our JointPath as a toppra geometric path (the same samples, exactly)."""
-    import toppra
-
-    class _Wrapped(toppra.interpolator.AbstractGeometricPath):
-        def __call__(self, ss, order=0):  # noqa: ANN001, ANN204
-            scalar = np.isscalar(ss)
-            out = path.evaluate(np.atleast_1d(np.asarray(ss, dtype=float)), order)
-            return out[0] if scalar else out
-
-        @property
-        def dof(self) -> int:
-            return path.dof
-
-        @property
-        def path_interval(self) -> np.ndarray:
-            return np.array([path.s_start, path.s_end])
-
-        @property
-        def waypoints(self) -> np.ndarray:
-            return np.zeros((0, path.dof))
-
-    return _Wrapped()
-
-
 def _peer_toppra(problem: Problem) -> tuple[np.ndarray, str, float, float, int]:
     import pinocchio as pin
     import toppra.algorithm as algo
     import toppra.constraint as constraint
+
+    from .toppra_adapter import toppra_path
 
     logging.getLogger("toppra").setLevel(logging.ERROR)
     robot = problem.robot
@@ -270,7 +247,7 @@ def _peer_toppra(problem: Problem) -> tuple[np.ndarray, str, float, float, int]:
     if np.isfinite(vel).any():
         v = np.where(np.isfinite(vel), vel, 1e6)
         cons.append(constraint.JointVelocityConstraint(np.stack([-v, v], axis=1)))
-    instance = algo.TOPPRA(cons, _toppra_path(problem.path), gridpoints=problem.s, solver_wrapper="seidel")
+    instance = algo.TOPPRA(cons, toppra_path(problem.path), gridpoints=problem.s, solver_wrapper="seidel")
     build = time.perf_counter() - t0
     t1 = time.perf_counter()
     _, sd, _ = instance.compute_parameterization(problem.sd_start, problem.sd_end)
