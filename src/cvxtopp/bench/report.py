@@ -718,7 +718,8 @@ def _findings(
     n_fail = int((~frame["status"].isin(OK_STATUSES)).sum())
     n_inacc = int((frame["status"] == "inaccurate").sum())
     out.append(
-        f"{len(frame)} runs: {len(frame) - n_fail - n_inacc} optimal, {n_inacc} inaccurate (solver 'almost solved'),"
+        f"{len(frame)} runs: {len(frame) - n_fail - n_inacc} optimal, {n_inacc} inaccurate (the solver said"
+        " 'almost solved', or the limits are exceeded by more than 1e-6),"
         f" {n_fail} failed."
     )
     if n_fail:
