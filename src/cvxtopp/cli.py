@@ -25,7 +25,6 @@ log = logging.getLogger(__name__)
 EXIT_OK, EXIT_BUG, EXIT_INPUT, EXIT_INACCURATE = 0, 1, 2, 3
 
 ROBOTS = ("two-link", "arm6", "urdf:PATH")
-PATHS = ("circle", "waypoints:CSV", "random:SEED")
 
 
 def parse_vector(field: str, text: str | None, n: int) -> np.ndarray | None:
@@ -83,19 +82,7 @@ def build_path(spec: str, robot):  # noqa: ANN001, ANN201
     """JointPath from a ``--path`` spec: ``circle``, ``waypoints:CSV`` or ``random:SEED``."""
     from .path import JointPath
 
-    if spec == "circle":
-        if robot.dof != 2:
-            raise InvalidInputError("path", spec, f"the circle is for the two-link robot, not {robot.dof} joints")
-        return JointPath.two_link_circle()
-    if spec.startswith("waypoints:"):
-        return JointPath.from_csv(spec[len("waypoints:") :], dof=robot.dof)
-    if spec.startswith("random:"):
-        try:
-            seed = int(spec[len("random:") :])
-        except ValueError:
-            raise InvalidInputError("path", spec, "random:SEED needs an integer seed") from None
-        return JointPath.random_waypoints(robot.dof, seed=seed)
-    raise InvalidInputError("path", spec, f"unknown path; valid: {', '.join(PATHS)}")
+    return JointPath.from_spec(spec, robot.dof)
 
 
 def apply_limit_options(robot, args: argparse.Namespace):  # noqa: ANN001, ANN201

@@ -15,7 +15,10 @@ from scipy.interpolate import CubicSpline
 
 from .errors import InvalidInputError
 
-__all__ = ["JointPath"]
+__all__ = ["JointPath", "PATH_SPECS"]
+
+#: the path specs understood by :meth:`JointPath.from_spec` (CLI ``--path`` and benchmark suites).
+PATH_SPECS = ("circle", "waypoints:CSV", "random:SEED")
 
 Evaluator = Callable[[np.ndarray, int], np.ndarray]
 
@@ -195,6 +198,28 @@ class JointPath:
             return np.stack([ddq1, ddq2], axis=1)
 
         return cls(evaluate, 0.0, 2.0 * np.pi * r, 2, "circle")
+
+    @classmethod
+    def from_spec(
+        cls, spec: str, dof: int, lower: np.ndarray | None = None, upper: np.ndarray | None = None
+    ) -> JointPath:
+        """The path named by a CLI / suite spec: ``circle``, ``waypoints:CSV`` or ``random:SEED``.
+
+        ``lower``/``upper`` (shape (n,)) bound the random waypoints (default ±1 rad); ``dof`` checks the robot.
+        """
+        if spec == "circle":
+            if dof != 2:
+                raise InvalidInputError("path", spec, f"the circle is for the two-link robot, not {dof} joints")
+            return cls.two_link_circle()
+        if spec.startswith("waypoints:"):
+            return cls.from_csv(spec[len("waypoints:") :], dof=dof)
+        if spec.startswith("random:"):
+            try:
+                seed = int(spec[len("random:") :])
+            except ValueError:
+                raise InvalidInputError("path", spec, "random:SEED needs an integer seed") from None
+            return cls.random_waypoints(dof, seed=seed, lower=lower, upper=upper)
+        raise InvalidInputError("path", spec, f"unknown path; valid: {', '.join(PATH_SPECS)}")
 
     @classmethod
     def random_waypoints(

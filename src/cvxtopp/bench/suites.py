@@ -480,23 +480,13 @@ def build_path(scenario: Scenario, robot: Robot) -> JointPath:
     the joint range.
     """
     spec = scenario.path
-    if spec == "circle":
-        if robot.dof != 2:
-            raise InvalidInputError("path", spec, f"the circle is for the two-link robot, not {robot.dof} joints")
-        return JointPath.two_link_circle()
-    if spec.startswith("waypoints:"):
-        return JointPath.from_csv(spec[len("waypoints:") :], dof=robot.dof)
-    if spec.startswith("random:"):
-        try:
-            seed = int(spec[len("random:") :])
-        except ValueError:
-            raise InvalidInputError("path", spec, "random:SEED needs an integer seed") from None
+    lower = upper = None
+    if spec.startswith("random:") and scenario.robot not in ("arm6", "two-link"):
+        # arm6 / two-link keep ±1 rad: the same path as `cvxtopp solve --path random:SEED`
         lo = np.asarray(robot.model.lowerPositionLimit, dtype=float)
         hi = np.asarray(robot.model.upperPositionLimit, dtype=float)
         finite = np.isfinite(lo) & np.isfinite(hi) & (hi > lo) & (hi - lo < 1e6)
         mid = np.where(finite, 0.5 * (lo + hi), 0.0)
         half = np.where(finite, np.minimum(1.0, 0.4 * (hi - lo)), 1.0)
-        if scenario.robot in ("arm6", "two-link"):  # same path as `cvxtopp solve --path random:SEED`
-            return JointPath.random_waypoints(robot.dof, seed=seed)
-        return JointPath.random_waypoints(robot.dof, seed=seed, lower=mid - half, upper=mid + half)
-    raise InvalidInputError("path", spec, "valid: circle, random:SEED, waypoints:CSV")
+        lower, upper = mid - half, mid + half
+    return JointPath.from_spec(spec, robot.dof, lower, upper)
