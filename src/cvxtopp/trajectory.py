@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -22,24 +23,36 @@ if TYPE_CHECKING:
     from .problem import Problem
     from .result import Profile
 
-__all__ = ["Trajectory", "sample", "atomic_write_text"]
+__all__ = ["Trajectory", "sample", "atomic_write", "atomic_write_text"]
+
+
+def atomic_write(path: str | Path, write: Callable[[Path], object], suffix: str = "") -> Path:
+    """Create ``path`` by ``write(temporary_path)`` in the same folder, then a rename.
+
+    A crash before the rename leaves the old file (if any) untouched and no temporary behind. The file gets
+    the usual permissions (0666 less the umask), not mkstemp's 0600. ``suffix`` keeps writers that look at the
+    extension (matplotlib, numpy) happy.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=path.parent)
+    os.close(fd)
+    tmp = Path(name)
+    try:
+        write(tmp)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return path
 
 
 def atomic_write_text(path: str | Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file in the same folder and a rename."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600; give the file the usual permissions
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    """Write ``text`` to ``path`` atomically (see :func:`atomic_write`)."""
+    atomic_write(path, lambda tmp: tmp.write_text(text))
 
 
 @dataclass(frozen=True, eq=False)

@@ -14,13 +14,13 @@ path. matplotlib is imported only when a figure is drawn.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
+
+from ..trajectory import atomic_write
 
 if TYPE_CHECKING:
     from ..problem import Problem
@@ -65,19 +65,12 @@ def _style(label: str) -> dict[str, object]:
 
 def _save(fig, path: str | Path) -> Path:  # noqa: ANN001
     """Write the figure atomically (temporary file + rename) and close it."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".png", dir=path.parent)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=120, bbox_inches="tight")
-        os.replace(tmp, path)
-    finally:
-        Path(tmp).unlink(missing_ok=True)
-        import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt
 
+    try:
+        return atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=120, bbox_inches="tight"), suffix=".png")
+    finally:
         plt.close(fig)
-    return path
 
 
 def _label(result: Result) -> str:

@@ -25,7 +25,6 @@ import logging
 import math
 import os
 import platform
-import tempfile
 from datetime import datetime, timezone
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
@@ -34,7 +33,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pandas as pd
 
-from ..trajectory import atomic_write_text
+from ..trajectory import atomic_write, atomic_write_text
 from .runner import COLUMNS, RESULTS_CSV, load_rows
 from .suites import Scenario, Suite, build_path, build_robot, builtin_suites
 
@@ -202,15 +201,7 @@ def maximum_velocity_curve(problem: Problem, iterations: int = 200) -> np.ndarra
 
 
 def _atomic_savefig(fig, path: Path) -> None:  # noqa: ANN001
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".png", dir=path.parent)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=120, bbox_inches="tight")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=120, bbox_inches="tight"), suffix=".png")
 
 
 def _fmt(value: object, spec: str = ".4g") -> str:

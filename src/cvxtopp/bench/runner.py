@@ -33,7 +33,6 @@ import logging
 import math
 import os
 import sys
-import tempfile
 import time
 import traceback
 import warnings
@@ -49,6 +48,7 @@ from .. import metrics
 from ..errors import CvxtoppError, InfeasibleError, InvalidInputError, SolverError
 from ..problem import Problem
 from ..result import Profile, Result, Timings
+from ..trajectory import atomic_write
 from .suites import Scenario, Suite, build_path, build_robot, load_suite, missing_requirement
 
 log = logging.getLogger(__name__)
@@ -406,16 +406,7 @@ def _profile_file(scenario: Scenario, N: int) -> str:
 
 
 def _save_profiles(out: Path, rel: str, arrays: dict[str, np.ndarray]) -> None:
-    target = out / rel
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".npz", dir=target.parent)
-    os.close(fd)
-    try:
-        np.savez_compressed(tmp, **arrays)
-        os.replace(tmp, target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_write(out / rel, lambda tmp: np.savez_compressed(tmp, **arrays), suffix=".npz")
 
 
 def run_unit(
