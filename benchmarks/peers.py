@@ -97,19 +97,11 @@ def run_ours(robot: ct.Robot, path: ct.JointPath, N: int, method: str, solver: s
 
 def run_toppra(robot: ct.Robot, path: ct.JointPath, N: int) -> Run:
     import toppra.algorithm as algo
-    import toppra.constraint as constraint
 
-    from cvxtopp.bench.toppra_adapter import toppra_path
+    from cvxtopp.bench.toppra_adapter import toppra_path, torque_constraint
 
     t0 = time.perf_counter()
-    model, data = robot.model, robot.model.createData()
-    limits = np.stack([robot.torque_lower, robot.torque_upper], axis=1)
-    torque = constraint.JointTorqueConstraint(
-        lambda q, v, a: pin.rnea(model, data, q, v, a),
-        limits,
-        np.zeros(robot.dof),
-        discretization_scheme=constraint.DiscretizationType.Collocation,
-    )
+    torque = torque_constraint(robot)
     grid = np.linspace(path.s_start, path.s_end, N + 1)
     instance = algo.TOPPRA([torque], toppra_path(path), gridpoints=grid, solver_wrapper="seidel")
     _, sd, _ = instance.compute_parameterization(0.0, 0.0)

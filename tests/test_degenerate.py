@@ -13,12 +13,10 @@
 from __future__ import annotations
 
 import numpy as np
-import pinocchio as pin
 import pytest
 
 import cvxtopp as ct
 from cvxtopp import metrics
-from cvxtopp.result import profile_duration
 
 from . import tolerances as tol
 
@@ -71,25 +69,10 @@ def explicit_path(fn, s_end: float = 1.0, name: str = "explicit") -> ct.JointPat
 def toppra_reference(robot: ct.Robot, path: ct.JointPath, grid: np.ndarray) -> float:
     """toppra 0.6 (seidel, collocation, torque limits only) on the same grid, as an independent oracle."""
     toppra = pytest.importorskip("toppra")
-    import toppra.algorithm as algo
-    import toppra.constraint as constraint
-
-    from cvxtopp.bench.toppra_adapter import toppra_path
+    from cvxtopp.bench.toppra_adapter import seidel_duration, torque_constraint
 
     toppra.setup_logging("WARNING")
-
-    model = robot.model
-    data = model.createData()
-    limits = np.stack([robot.torque_lower, robot.torque_upper], axis=1)
-    torque = constraint.JointTorqueConstraint(
-        lambda q, v, a: pin.rnea(model, data, q, v, a),
-        limits,
-        np.zeros(robot.dof),
-        discretization_scheme=constraint.DiscretizationType.Collocation,
-    )
-    instance = algo.TOPPRA([torque], toppra_path(path), gridpoints=grid, solver_wrapper="seidel")
-    _, sd, _ = instance.compute_parameterization(0, 0)
-    return profile_duration(grid, sd**2)
+    return seidel_duration([torque_constraint(robot)], path, grid)
 
 
 # ---------------------------------------------------------------------------------------------- still joints

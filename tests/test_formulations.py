@@ -161,25 +161,10 @@ def test_other_conic_solver_gives_same_optimum(two_link, circle) -> None:
 # ----------------------------------------------------------------------------- toppra oracle
 def toppra_duration(robot: ct.Robot, path: ct.JointPath, n: int) -> float:
     ta = pytest.importorskip("toppra")
-    import toppra.algorithm as algo
-    import toppra.constraint as constraint
-
-    from cvxtopp.bench.toppra_adapter import toppra_path
+    from cvxtopp.bench.toppra_adapter import seidel_duration, torque_constraint
 
     ta.setup_logging("WARNING")
-    model, data = robot.model, robot.model.createData()
-
-    def inv_dyn(q, v, a):
-        return pin.rnea(model, data, q, v, a)
-
-    limits = np.stack([robot.torque_lower, robot.torque_upper], axis=1)
-    pc = constraint.JointTorqueConstraint(
-        inv_dyn, limits, np.zeros(robot.dof), discretization_scheme=constraint.DiscretizationType.Collocation
-    )
-    grid = np.linspace(path.s_start, path.s_end, n + 1)
-    instance = algo.TOPPRA([pc], toppra_path(path), gridpoints=grid, solver_wrapper="seidel")
-    _, sd, _ = instance.compute_parameterization(0, 0)
-    return profile_duration(grid, sd**2)
+    return seidel_duration([torque_constraint(robot)], path, np.linspace(path.s_start, path.s_end, n + 1))
 
 
 @pytest.mark.parametrize("case", ["circle_results", "arm6_results"])

@@ -13,7 +13,6 @@ import pytest
 
 import cvxtopp as ct
 from cvxtopp.formulations.toppra_friction import linearised_stage_data
-from cvxtopp.result import profile_duration
 
 from . import tolerances as tol
 
@@ -65,15 +64,9 @@ def recheck_torques(problem: ct.Problem, s: np.ndarray, sd: np.ndarray) -> float
 
 def toppra_duration(problem: ct.Problem, constraints: list, sd_start: float = 0.0, sd_end: float = 0.0) -> float:
     """toppra (seidel) on our grid; T by the same formula Σ 2Δ/(√b_k + √b_{k+1}) on toppra's ṡ."""
-    import toppra.algorithm as algo
+    from cvxtopp.bench.toppra_adapter import seidel_duration
 
-    from cvxtopp.bench.toppra_adapter import toppra_path
-
-    instance = algo.TOPPRA(constraints, toppra_path(problem.path), gridpoints=problem.s, solver_wrapper="seidel")
-    instance.compute_parameterization(sd_start, sd_end)
-    sd = instance.problem_data.sd_vec
-    assert sd is not None, f"toppra failed: {instance.problem_data.return_code}"
-    return profile_duration(problem.s, np.asarray(sd, dtype=float) ** 2)
+    return seidel_duration(constraints, problem.path, problem.s, sd_start, sd_end)
 
 
 # ---------------------------------------------------------------------------------------------------- cases
@@ -199,22 +192,11 @@ def test_friction_iterations_converge_monotonically(two_link_cases, arm6_cases) 
 
 def test_coulomb_toppra_convention_matches_toppra(two_link, circle) -> None:
     pytest.importorskip("toppra")
-    import toppra.constraint as constraint
+    from cvxtopp.bench.toppra_adapter import torque_constraint
 
     robot = two_link.with_limits(coulomb=FC)
     problem = ct.Problem(robot, circle, N_TWO_LINK, coulomb_convention="toppra")
-    data = robot.model.createData()
-
-    def inv_dyn(q, v, a):  # noqa: ANN001, ANN202
-        return pin.rnea(robot.model, data, q, v, a)
-
-    torque = constraint.JointTorqueConstraint(
-        inv_dyn,
-        np.stack([robot.torque_lower, robot.torque_upper], axis=1),
-        robot.coulomb,
-        discretization_scheme=constraint.DiscretizationType.Collocation,
-    )
-    reference = toppra_duration(problem, [torque])
+    reference = toppra_duration(problem, [torque_constraint(robot, coulomb=robot.coulomb)])
     ours = solve(problem, "toppra-lp").duration
     assert ours == pytest.approx(reference, rel=tol.ORACLE_DURATION_REL)
     socp = solve(problem, "socp").duration

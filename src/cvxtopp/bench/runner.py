@@ -223,26 +223,15 @@ def plan_unit(scenario: Scenario, N: int, caps: Capabilities) -> list[Task]:
 
 # ----------------------------------------------------------------------------- peers
 def _peer_toppra(problem: Problem) -> tuple[np.ndarray, str, float, float, int]:
-    import pinocchio as pin
     import toppra.algorithm as algo
     import toppra.constraint as constraint
 
-    from .toppra_adapter import toppra_path
+    from .toppra_adapter import toppra_path, torque_constraint
 
     logging.getLogger("toppra").setLevel(logging.ERROR)
     robot = problem.robot
     t0 = time.perf_counter()
-    model, data = robot.model, robot.model.createData()
-
-    def inv_dyn(q, v, a):  # noqa: ANN001, ANN202
-        return pin.rnea(model, data, np.asarray(q, float), np.asarray(v, float), np.asarray(a, float))
-
-    limits = np.stack([robot.torque_lower, robot.torque_upper], axis=1)
-    cons = [
-        constraint.JointTorqueConstraint(
-            inv_dyn, limits, np.zeros(robot.dof), discretization_scheme=constraint.DiscretizationType.Collocation
-        )
-    ]
+    cons = [torque_constraint(robot)]
     vel = robot.velocity_limits
     if np.isfinite(vel).any():
         v = np.where(np.isfinite(vel), vel, 1e6)

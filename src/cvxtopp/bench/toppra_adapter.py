@@ -7,11 +7,17 @@ where toppra is installed.
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import toppra
+import toppra.algorithm
+import toppra.constraint
 
+from ..errors import InfeasibleError
 from ..path import JointPath
+from ..result import profile_duration
+from ..robot import Robot
 
-__all__ = ["toppra_path"]
+__all__ = ["toppra_path", "torque_constraint", "seidel_duration"]
 
 
 def toppra_path(path: JointPath) -> toppra.interpolator.AbstractGeometricPath:
@@ -36,3 +42,33 @@ def toppra_path(path: JointPath) -> toppra.interpolator.AbstractGeometricPath:
             return np.zeros((0, path.dof))
 
     return _Wrapped()
+
+
+def torque_constraint(robot: Robot, coulomb: np.ndarray | None = None) -> toppra.constraint.JointTorqueConstraint:
+    """toppra's torque constraint for ``robot`` (pinocchio RNEA callback, Collocation: our ``collocation``).
+
+    ``coulomb`` is toppra's ``fs_coef`` (f_c·sign(q′), sign(0) = 0); zero by default.
+    """
+    model, data = robot.model, robot.model.createData()
+
+    def inv_dyn(q, v, a):  # noqa: ANN001, ANN202 - toppra's callback
+        return pin.rnea(model, data, np.asarray(q, float), np.asarray(v, float), np.asarray(a, float))
+
+    return toppra.constraint.JointTorqueConstraint(
+        inv_dyn,
+        np.stack([robot.torque_lower, robot.torque_upper], axis=1),
+        np.zeros(robot.dof) if coulomb is None else np.asarray(coulomb, dtype=float),
+        discretization_scheme=toppra.constraint.DiscretizationType.Collocation,
+    )
+
+
+def seidel_duration(
+    constraints: list, path: JointPath, grid: np.ndarray, sd_start: float = 0.0, sd_end: float = 0.0
+) -> float:
+    """toppra (seidel) on our grid; T by our formula Σ 2Δ/(√b_k + √b_{k+1}) on toppra's ṡ [s]."""
+    instance = toppra.algorithm.TOPPRA(constraints, toppra_path(path), gridpoints=grid, solver_wrapper="seidel")
+    instance.compute_parameterization(sd_start, sd_end)
+    sd = instance.problem_data.sd_vec
+    if sd is None:
+        raise InfeasibleError(f"toppra: no parameterisation ({instance.problem_data.return_code})")
+    return profile_duration(np.asarray(grid, dtype=float), np.asarray(sd, dtype=float) ** 2)
