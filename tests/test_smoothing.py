@@ -21,6 +21,7 @@ from cvxtopp.smoothing import (
     SwitchRule,
     available_smoothers,
     detect_switches,
+    p1_weight,
     slope_weight,
     smooth,
 )
@@ -83,7 +84,7 @@ def test_curve_derivative_against_finite_differences(w: float) -> None:
     assert np.allclose(c.derivative(t), fd, atol=tol.FINITE_DIFFERENCE)
 
 
-def test_parameter_at_inverts_x_and_lower_weight_lies_lower() -> None:
+def test_parameter_at_inverts_x_and_weight_orders_the_curves() -> None:
     p0, p1, p2 = (0.0, 1.0), (0.45, 2.0), (1.0, 0.8)  # p1 above the chord
     x = np.linspace(0.0, 1.0, 57)
     for w in (0.72, 1.0):
@@ -91,10 +92,10 @@ def test_parameter_at_inverts_x_and_lower_weight_lies_lower() -> None:
         t = c.parameter_at(x)
         assert np.all(np.diff(t) > 0)
         assert np.allclose(c.point(t)[:, 0], x, atol=1e-12)
-    # with p1 above the chord, a weight K < 1 pulls the curve towards the chord: it is lower at every x.
-    low = RationalQuadraticBezier(p0, p1, p2, 0.72).y_at(x[1:-1])
-    plain = RationalQuadraticBezier(p0, p1, p2, 1.0).y_at(x[1:-1])
-    assert np.all(low < plain)
+    # with p1 above the chord, a weight < 1 pulls the curve towards the chord (lower at every x), a weight > 1
+    # towards p1 (higher at every x)
+    low, plain, high = (RationalQuadraticBezier(p0, p1, p2, w).y_at(x[1:-1]) for w in (0.72, 1.0, 1.39))
+    assert np.all(low < plain) and np.all(plain < high)
 
 
 # ----------------------------------------------------------------------------- switch detection
@@ -181,13 +182,48 @@ def test_seed_smoothers_safe_short_and_continuous(seed_problem, seed_results) ->
         assert res.duration > base.duration
         assert res.duration / base.duration - 1 <= tol.SMOOTH_PENALTY_MAX
         assert metrics.grid_violation(seed_problem, res.profile) <= tol.GRID_VIOLATION
+        # the whole profile, the kink at s≈0.088 included (step 6 re-solves it), not only the switches
+        assert metrics.torque_jump(seed_problem, res.profile) <= tol.SMOOTH_JUMP_MAX
         at_switches, untouched = _changed_nodes_jump(seed_problem, base.profile, res.profile)
-        assert at_switches <= tol.SMOOTH_JUMP_MAX
-        # what is left above the bar is untouched: the kink at s≈0.088 (continuous s̈, O(Δ)), not a switch
-        assert untouched == pytest.approx(metrics.torque_jump(seed_problem, res.profile))
-        assert untouched < 0.2
+        assert max(at_switches, untouched) <= tol.SMOOTH_JUMP_MAX
         assert res.timings.solve_s == base.timings.solve_s and res.timings.smoothing_s > 0
         assert any("switch(es) found" in n for n in res.notes)
+        assert any("a kink of s̈" in n for n in res.notes)
+
+
+def test_seed_duration_order(seed_results) -> None:
+    # the seed's order: original < improved-bezier < bezier (1.4788 < 1.4975 < 1.5048 s)
+    t = {k: r.duration for k, r in seed_results.items()}
+    assert t["original"] < t["improved-bezier"] < t["bezier"]
+
+
+def test_improved_window_lies_above_the_plain_one(seed_problem, seed_results) -> None:
+    # on the window both smoothers keep as a curve (the peak at s≈2.35) the default weight 1/K ≥ 1 puts the
+    # improved curve between the plain curve and the profile, as the seed's Fig. 5 and Fig. 9 show
+    s = seed_problem.s
+    k = int(np.argmin(np.abs(s - 2.35)))
+    sd = {n: np.sqrt(r.profile.b) for n, r in seed_results.items()}
+    lo, hi = k - 20, k + 20
+    assert np.all(sd["bezier"][lo:hi] <= sd["improved-bezier"][lo:hi] + 1e-12)
+    assert np.all(sd["improved-bezier"][lo:hi] <= sd["original"][lo:hi] + 1e-12)
+    assert np.any(sd["bezier"][lo:hi] < sd["improved-bezier"][lo:hi] - 1e-4)
+
+
+def test_weight_rule_literal_k_reverses_the_order(seed_problem, seed_results) -> None:
+    base = seed_results["original"]
+    literal = smooth(base, "improved-bezier", weight_rule="K")
+    assert literal.settings["smoothing"]["weight_rule"] == "K"
+    assert literal.duration > seed_results["improved-bezier"].duration
+    assert metrics.grid_violation(seed_problem, literal.profile) <= tol.GRID_VIOLATION
+    with pytest.raises(ct.InvalidInputError, match="weight_rule"):
+        smooth(base, "improved-bezier", weight_rule="2K")
+
+
+def test_p1_weight_rules() -> None:
+    assert p1_weight(3.0, -4.0) == pytest.approx(1.25, abs=1e-15)
+    assert p1_weight(3.0, -4.0, "K") == pytest.approx(0.8, abs=1e-15)
+    assert p1_weight(1.0, -1.0) == pytest.approx(math.sqrt(2.0), abs=1e-15)
+    assert p1_weight(2.0, 0.0) == p1_weight(2.0, 0.0, "K") == 1.0
 
 
 def test_seed_kink_is_order_delta(two_link, circle) -> None:

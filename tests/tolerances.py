@@ -55,7 +55,7 @@ FAST_PATH_DURATION_REL = 1e-6
 CURVE_IDENTITY = 1e-12
 #: smoothing: duration penalty of a smoothed profile over its base, relative (seed: improved-bezier +1.26 %).
 SMOOTH_PENALTY_MAX = 0.02
-#: smoothing: largest torque jump left at the smoothed switches (nodes the smoother changed), in τmax.
+#: smoothing: largest torque jump of a smoothed seed profile (the whole profile: switches and kinks), in τmax.
 SMOOTH_JUMP_MAX = 0.1
 #: smooth-socp at δ = improved-bezier's jump: its optimum ≤ the smoothed profile's duration (a feasible point
 #: of the same SOCP) up to Clarabel's accuracy, and its own jump ≤ δ up to the same slack, relative.

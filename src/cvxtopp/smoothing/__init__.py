@@ -6,7 +6,9 @@ recorded in ``notes``. Smoothers are registered by name:
 
 * ``"none"``            — the result unchanged;
 * ``"bezier"``          — the seed's quadratic Bezier curve at each switch (:mod:`.bezier`);
-* ``"improved-bezier"`` — the seed's rational quadratic curve with weight K on p1 (eq. 22).
+* ``"improved-bezier"`` — the seed's rational quadratic curve, its factor K (eq. 22) in p1's weight (1/K by
+  default, the reading under which the curve lies closer to the profile as the seed states; see
+  :mod:`.bezier`).
 
 The smoothed profile always satisfies the limits at the constraint points (``grid_violation`` ≤ 1e-6, or no
 worse than the input where the input itself was worse); a profile that does not is never returned.
@@ -21,7 +23,7 @@ from dataclasses import replace
 from ..errors import InfeasibleError, InvalidInputError
 from ..metrics import grid_violation
 from ..result import Result
-from .bezier import BezierOptions, RationalQuadraticBezier, Window, slope_weight, smooth_profile
+from .bezier import BezierOptions, RationalQuadraticBezier, Window, p1_weight, slope_weight, smooth_profile
 from .switches import Switch, SwitchRule, detect_switches
 
 __all__ = [
@@ -35,6 +37,7 @@ __all__ = [
     "Window",
     "detect_switches",
     "slope_weight",
+    "p1_weight",
 ]
 
 #: A smoother: (result, **options) -> Result.
@@ -128,6 +131,7 @@ def _run_bezier(result: Result, name: str, improved: bool, options: dict[str, ob
         "local_resolve": opts.local_resolve,
         "jump_accept": opts.jump_accept,
         "window_penalty_max": opts.window_penalty_max,
+        "weight_rule": opts.weight_rule,
         "switch_threshold": opts.rule.threshold,
     }
     return result.with_profile(
@@ -145,7 +149,7 @@ def _bezier(result: Result, **options: object) -> Result:
 
 
 @register_smoother(
-    "improved-bezier", "seed §3.3: rational quadratic Bezier with weight K on p1 (eq. 22), checked and repaired"
+    "improved-bezier", "seed §3.3: rational quadratic Bezier, eq. 22's factor K in p1's weight, checked and repaired"
 )
 def _improved_bezier(result: Result, **options: object) -> Result:
     return _run_bezier(result, "improved-bezier", True, options)

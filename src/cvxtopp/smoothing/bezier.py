@@ -22,10 +22,16 @@ plane, by a quadratic Bezier curve p0 → p1 → p2:
    junction); on a concave side no line from a point under the profile can touch it, and the junction keeps
    a jump of order curvature × side length, which the choice minimises.
 4. **Curve.** ``"bezier"`` is the plain quadratic curve (eq. 21, n = 2). ``"improved-bezier"`` is the
-   rational quadratic curve with weight K = max(|k1|, |k2|)/√(k1² + k2²) on p1 and weight 1 on p0, p2
-   (eq. 22); K ∈ [1/√2, 1] and K = 1 gives the plain curve. x(t) is monotone when p0.x < p1.x < p2.x.
-   Note: with p1 above the chord p0–p2 (a peak), a weight below 1 moves the curve towards the chord, i.e.
-   *lower* in ṡ at every s, so on the same window improved-bezier is never faster than bezier.
+   rational quadratic curve with the seed's factor K = max(|k1|, |k2|)/√(k1² + k2²) ∈ [1/√2, 1] (eq. 22) in
+   the basis function of p1 and weight 1 on p0, p2. *Where K goes is a reading of the text*: the seed says
+   the factor makes the curve "closer to the original velocity trajectory" (§3.3, Fig. 5; Fig. 9) and faster
+   than the plain curve (Fig. 13, 1.4975 s against 1.5048 s). With p1 under a peak of the profile, a rational
+   quadratic moves towards p1 — towards the profile, and up in ṡ at every s — exactly when p1's weight w
+   exceeds 1; w = K ≤ 1 would move it towards the chord p0–p2, lower and slower than the plain curve on the
+   same window. So by default K divides the basis function of p1, w = 1/K ∈ [1, √2] (``weight_rule="1/K"``),
+   the one placement that has every property the seed states; ``weight_rule="K"`` is the literal w = K,
+   kept for comparison. K = 1 (one side flat) gives the plain curve either way. x(t) is monotone when
+   p0.x < p1.x < p2.x.
 5. **Resampling.** For each grid node s_k strictly inside the window, x(t) = s_k is solved for t (one root
    of a quadratic in [0, 1]); ṡ_k = y(t), b_k = ṡ_k², and a follows from b_{k+1} = b_k + 2 a_k Δ_k.
 
@@ -47,6 +53,12 @@ c. (``local_resolve``, no viscous friction; also tried when the best curve still
    the controllable set and the fastest arc leaving the notch, so no curve under the profile is admissible.
    Switches inside a re-solved window are not smoothed again;
 d. the input profile on that window (the switch is left as it was).
+
+**Kinks (step 6).** After the switches, a node whose torque jump still exceeds ``jump_accept`` — in practice a
+kink of s̈ where the binding joint changes on an acceleration arc, continuous in the limit but O(Δ)·Lip(s̈)
+on the grid (0.147 at s≈0.088 on the seed's circle at N = 1000) — is re-solved locally like repair c, over the
+span from just before it to the next smoothed window (see :func:`_smooth_kinks`). The Bezier curves stay
+where they are unless that span takes them in. Without ``local_resolve`` this step is skipped.
 
 Every repair is recorded in the Result's ``notes``. The smoothed profile is checked once more as a whole;
 a violation there raises :class:`~cvxtopp.errors.InfeasibleError` — a violating profile is never returned.
@@ -79,18 +91,21 @@ __all__ = [
     "SideFit",
     "Window",
     "slope_weight",
+    "p1_weight",
     "fit_side",
     "smooth_profile",
 ]
 
 #: Multiples of p1's depth below the profile by which a violating window's p1 is lowered (repair a).
 LOWER_STEPS = (0.5, 1.0, 2.0)
+#: Placements of the seed's factor K in the weight of p1 (:class:`BezierOptions` ``weight_rule``).
+WEIGHT_RULES = ("1/K", "K")
 #: Candidate window ends tried per side, spread evenly over the fitted side.
 END_CANDIDATES = 16
 
 
 def slope_weight(k1: float, k2: float) -> float:
-    """The seed's weight K = max(|k1|, |k2|)/√(k1² + k2²) on p1 (eq. 22), in [1/√2, 1].
+    """The seed's factor K = max(|k1|, |k2|)/√(k1² + k2²) (eq. 22), in [1/√2, 1].
 
     Parameters
     ----------
@@ -101,6 +116,12 @@ def slope_weight(k1: float, k2: float) -> float:
     if norm == 0.0:
         return 1.0
     return max(abs(k1), abs(k2)) / norm
+
+
+def p1_weight(k1: float, k2: float, rule: str = "1/K") -> float:
+    """The weight of p1 in ``"improved-bezier"``: 1/K (``rule="1/K"``) or K (``rule="K"``), K from eq. 22."""
+    k = slope_weight(k1, k2)
+    return 1.0 / k if rule == "1/K" else k
 
 
 @dataclass(frozen=True)
@@ -312,7 +333,10 @@ class BezierOptions:
         time wins (dimensionless).
     jump_accept : float
         When the best curve leaves a torque jump above this [τmax], repair c is tried as well and the smoother
-        of the two is kept (dimensionless).
+        of the two is kept; nodes still above it after the switches are re-solved in step 6 (dimensionless).
+    weight_rule : {"1/K", "K"}
+        Weight of p1 in ``"improved-bezier"``: 1/K (default, the curve closer to the profile, as the seed
+        describes it) or K (eq. 22 read literally); see the module docstring, step 4.
     window_penalty_max : float
         Largest time one window may add, as a fraction of the profile's duration (dimensionless); a candidate
         (curve or local re-solve) that costs more is not used.
@@ -329,8 +353,11 @@ class BezierOptions:
     jump_target: float = 0.05
     jump_accept: float = 0.1
     window_penalty_max: float = 0.005
+    weight_rule: str = "1/K"
 
     def __post_init__(self) -> None:
+        if self.weight_rule not in WEIGHT_RULES:
+            raise InvalidInputError("weight_rule", self.weight_rule, f"valid: {', '.join(WEIGHT_RULES)}")
         if not (math.isfinite(self.mse_tolerance) and self.mse_tolerance > 0):
             raise InvalidInputError("mse_tolerance", self.mse_tolerance, "must be finite and > 0")
         if self.min_points < 2:
@@ -503,7 +530,8 @@ def smooth_profile(
         The problem the profile solves (its rows are the safety check).
     profile : Profile
     improved : bool
-        True: weight K of eq. 22 on p1 (``"improved-bezier"``); False: weight 1 (``"bezier"``).
+        True: the weight of eq. 22's factor K on p1 (``"improved-bezier"``, ``options.weight_rule``); False:
+        weight 1 (``"bezier"``).
     options : BezierOptions, optional
 
     Returns
@@ -560,6 +588,9 @@ def smooth_profile(
         "kept as they were": sum(1 for w in windows if w.curve is None and w.resolved is None),
     }
     summary = f"{name}: {len(switches)} switch(es) found: " + ", ".join(f"{v} {k}" for k, v in counts.items() if v)
+    if opts.local_resolve:
+        b, windows, kink_notes = _smooth_kinks(problem, gain, b, windows, opts, name)
+        notes += kink_notes
     return Profile.from_b(s, b), tuple(windows), (summary, *notes)
 
 
@@ -615,7 +646,7 @@ def _bezier_window(
     while True:
         p1, crossed = _intersection(sw, left, right, s)
         depth = max(float(np.interp(p1[0], s, sd)) - p1[1], 0.0)
-        weight = slope_weight(left.slope, right.slope) if improved else 1.0
+        weight = p1_weight(left.slope, right.slope, opts.weight_rule) if improved else 1.0
         for frac in (0.0, *LOWER_STEPS):
             q1 = (p1[0], p1[1] - frac * depth)
             found = _best_window(problem, gain, b, q1, weight, left, right, opts)
@@ -705,6 +736,104 @@ def _resolved_window(
     return None
 
 
+def _node_jumps(gain: np.ndarray, s: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Torque jump gain_k·|a_k − a_{k−1}| at every grid node, shape (N+1,); 0 at the two path ends."""
+    a = np.diff(b) / (2.0 * np.diff(s))
+    out = np.zeros(s.shape[0])
+    out[1:-1] = gain[1:-1] * np.abs(np.diff(a))
+    return out
+
+
+def _smooth_kinks(
+    problem: Problem, gain: np.ndarray, b: np.ndarray, windows: Sequence[Window], opts: BezierOptions, name: str
+) -> tuple[np.ndarray, list[Window], list[str]]:
+    """Step 6: re-solve what is left above ``jump_accept`` after the switches; returns (b, windows, notes).
+
+    A kink of s̈ (the binding joint changes, s̈ continuous but ds̈/ds not) is no switch (see
+    :mod:`.switches`), but on a coarse grid its torque jump gain·Lip(s̈)·Δ can exceed the bar. It sits on a
+    maximum- or minimum-acceleration arc, which a curve from below cannot rejoin, so no Bezier window applies;
+    the only admissible change runs from just before the kink to where the profile next leaves that arc — the
+    next smoothed window after it, else the path end. That span (taking in every window it overlaps) is
+    re-solved by the smooth-SOCP (:func:`_local_resolve`) with the bounds of :data:`LOCAL_JUMPS` below the
+    node's jump, starting ``KINK_LEAD`` × N nodes before it (then ×4); the first admissible trial (limits, time
+    budget, and a smaller largest jump on the span) is kept. At most ``KINK_PASSES`` nodes are treated.
+    """
+    s = problem.s
+    N = s.shape[0] - 1
+    budget = opts.window_penalty_max * profile_duration(s, b)
+    done: list[Window] = []
+    notes: list[str] = []
+    for _ in range(KINK_PASSES):
+        jumps = _node_jumps(gain, s, b)
+        k = int(np.argmax(jumps))
+        if jumps[k] <= opts.jump_accept:
+            break
+        after = [w.nodes[1] for w in (*windows, *done) if w.nodes[0] > k]
+        ends = sorted({min(after)} if after else set()) + [N]
+        lead = max(opts.min_points, int(round(KINK_LEAD * N)))
+        found = None
+        for i2 in dict.fromkeys(ends):
+            for back in (lead, 4 * lead):
+                i0 = max(k - back, 0)
+                for w in (*windows, *done):  # never cut through a window: take it in whole
+                    if w.nodes[0] < i2 and w.nodes[1] > i0:
+                        i0, i2 = min(i0, w.nodes[0]), max(i2, w.nodes[1])
+                found = _kink_trial(problem, gain, b, i0, i2, jumps, opts, budget)
+                if found is not None:
+                    break
+            if found is not None:
+                break
+        sw = Switch(k, k, float(s[k]), 0.0, 0.0, float(jumps[k]), float("nan"), "kink")
+        if found is None:
+            notes.append(
+                f"{name}: torque jump {jumps[k]:.3g} at s={s[k]:.4g} (a kink): no local re-solve met the "
+                "limits and the time budget; left as it was"
+            )
+            log.info(notes[-1])
+            break
+        i0, i2, delta, trial, viol = found
+        jump = _window_jump(gain, s, trial, i0, i2)
+        done.append(Window(sw, (i0, i2), None, None, None, "", viol, jump, trial[i0 : i2 + 1].copy()))
+        notes.append(
+            f"{name}: torque jump {jumps[k]:.3g} at s={s[k]:.4g} (a kink of s̈, no switch): nodes {i0}-{i2} "
+            f"re-solved locally by smooth-SOCP with δ={delta:g}, largest jump there now {jump:.3g}"
+        )
+        log.info(notes[-1])
+        b = trial
+    kept = []
+    for w in windows:
+        if any(d.nodes[0] <= w.nodes[0] and w.nodes[1] <= d.nodes[1] for d in done):
+            notes.append(f"{name}: the window of the switch at s={w.switch.s:.4g} was taken into a kink's span")
+        else:
+            kept.append(w)
+    return b, sorted([*kept, *done], key=lambda w: w.nodes[0]), notes
+
+
+def _kink_trial(
+    problem: Problem,
+    gain: np.ndarray,
+    b: np.ndarray,
+    i0: int,
+    i2: int,
+    jumps: np.ndarray,
+    opts: BezierOptions,
+    budget: float,
+) -> tuple[int, int, float, np.ndarray, float] | None:
+    """The first admissible local re-solve of nodes i0…i2 over :data:`LOCAL_JUMPS` (see :func:`_smooth_kinks`)."""
+    s = problem.s
+    worst = float(jumps[max(i0, 1) : i2 + 1].max(initial=0.0))
+    allowed = max(opts.violation_tol, _window_violation(problem, b, i0, i2))
+    for delta in (d for d in LOCAL_JUMPS if d < worst):
+        trial = _local_resolve(problem, b, i0, i2, delta)
+        if trial is None or _window_violation(problem, trial, i0, i2) > allowed:
+            continue
+        loss = profile_duration(s[i0 : i2 + 1], trial[i0 : i2 + 1]) - profile_duration(s[i0 : i2 + 1], b[i0 : i2 + 1])
+        if loss > budget or _window_jump(gain, s, trial, i0, i2) >= worst:
+            continue
+        return i0, i2, delta, trial, _window_violation(problem, trial, i0, i2)
+    return None
+
+
 def _refit(s: np.ndarray, sd: np.ndarray, n: int, start: int, step: int) -> SideFit:
     """The side line refitted on its first ``n`` points from the switch (used when shrinking)."""
     fit = fit_side(s, sd, start, step, start + step * (n - 1), tolerance=np.inf, min_points=n)
@@ -713,9 +842,13 @@ def _refit(s: np.ndarray, sd: np.ndarray, n: int, start: int, step: int) -> Side
 
 
 #: Torque-jump bounds δ tried, in order, by the local re-solve repair (fractions of τmax).
-LOCAL_JUMPS = (0.1, 0.2, 0.5)
+LOCAL_JUMPS = (0.09, 0.2, 0.5)
 #: Growth factors of the window (about its centre) tried by the local re-solve repair.
 LOCAL_GROWTH = (1.0, 2.0, 4.0)
+#: A kink's re-solved span starts this fraction of N nodes before it (then 4x as many), step 6.
+KINK_LEAD = 0.01
+#: At most this many kinks are re-solved per profile, step 6.
+KINK_PASSES = 4
 
 
 def _local_resolve(problem: Problem, b: np.ndarray, i0: int, i2: int, delta: float) -> np.ndarray | None:
