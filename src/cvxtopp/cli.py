@@ -224,10 +224,11 @@ def _solve_command(args: argparse.Namespace) -> int:
         print(f"  torque_rate         {values['torque_rate']:.4g} 1/s")
         print(f"  grid_violation      {values['grid_violation']:.3g}")
         print(f"  continuous_violation {values['continuous_violation']:.3g} (RNEA, dt={args.dt:g} s)")
-        print(
-            f"  time                {result.timings.total_s * 1e3:.1f} ms (build {result.timings.build_s * 1e3:.1f},"
-            f" solve {result.timings.solve_s * 1e3:.1f})"
-        )
+        tm = result.timings
+        parts = [("coefficients", tm.coefficients_s), ("build", tm.build_s), ("solve", tm.solve_s)]
+        parts += [("smoothing", tm.smoothing_s)] if tm.smoothing_s else []
+        split = ", ".join(f"{k} {v * 1e3:.1f}" for k, v in parts)
+        print(f"  time                {tm.total_s * 1e3:.1f} ms ({split})")
         for note in result.notes:
             print(f"  note: {note}")
     if result.status == "inaccurate" and not args.accept_inaccurate:
