@@ -84,8 +84,19 @@ CLARABEL_STATUS = {
 #: Clarabel settings of the direct SOCP path, matched to the accuracy the results need
 #: (grid_violation ≤ 1e-6, durations to 1e-6): rows are normalised by τmax and b is scaled to O(1), so a
 #: feasibility tolerance of 1e-7 is a row excess of ~1e-7 of the limit. Iterative refinement costs ≈ half
-#: of the solve time and is not needed at that tolerance; the fallback turns it back on.
-DIRECT_SETTINGS: dict[str, object] = {"tol_feas": 1e-7, "iterative_refinement_enable": False}
+#: of the solve time and is not needed at that tolerance; the fallback turns it back on. The data is
+#: already scaled (rows by τmax, b by σ), and Clarabel's own equilibration on top of that costs iterations
+#: (UR5, N = 1000: 17 → 14; N = 10⁴: 23 → 20). A relative gap of 1e-7 bounds the duration's excess over the
+#: optimum by 1e-7·T, ten times inside the 1e-6 the results promise (measured: ≤ 3e-8 on 54 problems), and
+#: saves the last crawling iteration or two at large N (the objective is normalised to O(1), so the absolute
+#: gap is a relative one too).
+DIRECT_SETTINGS: dict[str, object] = {
+    "tol_feas": 1e-7,
+    "tol_gap_abs": 1e-7,
+    "tol_gap_rel": 1e-7,
+    "iterative_refinement_enable": False,
+    "equilibrate_enable": False,
+}
 #: the second attempt when the first does not end "Solved": Clarabel's defaults with tol_feas 1e-7.
 FALLBACK_SETTINGS: dict[str, object] = {"tol_feas": 1e-7}
 #: the third: shorter steps (measured at N = 30000: "AlmostSolved" with the first settings, "Solved" here).
@@ -183,7 +194,7 @@ class DirectClarabelSocp:
     * b_k = σ_k β_k with σ_k = min(b_upper_k, the maximum velocity curve implied at k) so β = O(1);
       e_k = √σ_k ε_k with ε_k² ≤ β_k (rotated cone); the interval time cone d_k·(e_k + e_{k+1}) ≥ 1 is
       written as δ_k·y_k ≥ 1 with y_k = ρ_k(√σ_k ε_k + √σ_{k+1} ε_{k+1}), ρ_k = 1/(√σ_k + √σ_{k+1}),
-      d_k = ρ_k δ_k, minimise Σ 2Δ_k ρ_k δ_k;
+      d_k = ρ_k δ_k, minimise Σ 2Δ_k ρ_k δ_k (divided by its value at δ = 1, to make it O(1));
     * a is eliminated, a_k = (b_{k+1} − b_k)/(2Δ_k);
     * rows that provably cannot bind are dropped: a row side whose extreme over a box containing the
       point's admissible set (:func:`point_bounds`) stays inside its bound by 1e-9 is no facet of that set;
@@ -288,8 +299,11 @@ class DirectClarabelSocp:
         m += 3 * N
         A = sp.csc_matrix((np.concatenate(V), (np.concatenate(rows_i), np.concatenate(J))), shape=(m, nx))
         rhs = np.concatenate(B)
+        # objective Σ 2Δ_k ρ_k δ_k, divided by its value at δ = 1 (the duration of b = σ), so that it is O(1)
+        # and Clarabel's absolute and relative gaps say the same (tiny motions have T ~ 1e-3 s)
         q = np.zeros(nx)
         q[idd:] = 2.0 * problem.delta * rho
+        q /= max(float(q.sum()), 1e-300)
         # Interleave by stage, (β_k, ε_k, δ_k) and (rows of point k, cap k, cone k, interval cone k): the KKT
         # matrix becomes banded in this order, and the factorisation is ~1.5-2x faster than with the blocks.
         nn_stage = np.concatenate([point[keep_hi], point[keep_lo], cap])
