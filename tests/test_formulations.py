@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-import pinocchio as pin
 import pytest
 
 import cvxtopp as ct
@@ -11,21 +10,9 @@ from cvxtopp import metrics
 from cvxtopp.result import profile_duration
 
 from . import tolerances as tol
+from .models import line, unit_mass
 
 SEED_ORIGINAL = 1.4788  # seed §4, Fig. 13
-
-
-def unit_mass(force: float) -> ct.Robot:
-    """1-DoF prismatic unit mass, no gravity, |τ| ≤ force."""
-    model = pin.Model()
-    joint = model.addJoint(0, pin.JointModelPX(), pin.SE3.Identity(), "slide")
-    model.appendBodyToJoint(joint, pin.Inertia(1.0, np.zeros(3), np.eye(3) * 1e-3), pin.SE3.Identity())
-    model.gravity.linear = np.zeros(3)
-    return ct.Robot.create(model, [force], name="unit-mass")
-
-
-def line(length: float) -> ct.JointPath:
-    return ct.JointPath.from_waypoints(np.linspace(0, length, 5), np.linspace(0, length, 5)[:, None], name="line")
 
 
 @pytest.fixture(scope="module")

@@ -27,6 +27,7 @@ from cvxtopp.smoothing import (
 )
 
 from . import tolerances as tol
+from .models import line, unit_mass
 
 # ----------------------------------------------------------------------------- the curve
 
@@ -261,6 +262,44 @@ def test_no_switch_returns_profile_unchanged(seed_problem) -> None:
     assert out is not res and out.smoother == "improved-bezier"
     assert np.array_equal(out.profile.b, prof.b)
     assert any("no switch" in n for n in out.notes)
+
+
+@pytest.mark.parametrize("end", ["sd_start", "sd_end"])
+def test_switch_near_a_path_end(end: str) -> None:
+    # unit mass on a line, L = 2, F = 3: with b = 1.88·F·L at one end, the single switch falls 3 % of the path
+    # from that end (node 6 of 200), where one side has only a few points
+    force, length = 3.0, 2.0
+    pb = ct.Problem(unit_mass(force), line(length), 200, **{end: math.sqrt(1.88 * force * length)})
+    base = ct.solve(pb, "socp")
+    (sw,) = detect_switches(base.profile)
+    assert min(sw.first, pb.N - sw.first) == 6
+    for name in ("bezier", "improved-bezier"):
+        res = smooth(base, name)
+        assert metrics.grid_violation(pb, res.profile) <= tol.GRID_VIOLATION
+        assert metrics.torque_jump(pb, res.profile) <= tol.SMOOTH_JUMP_MAX
+        assert 0 < res.duration / base.duration - 1 <= tol.SMOOTH_PENALTY_MAX
+        assert any("re-solved locally" in n for n in res.notes)  # the repair is recorded
+
+
+def test_close_switches() -> None:
+    # a feasible bang–bang profile with three switches 10 nodes apart (peak, notch, peak): |τ| = |s̈| ≤ 3
+    force, length, n = 3.0, 2.0, 200
+    pb = ct.Problem(unit_mass(force), line(length), n)
+    a = np.concatenate([np.full(90, force), np.full(10, -force), np.full(10, force), np.full(90, -force)])
+    b = np.concatenate([[0.0], np.cumsum(2.0 * a * np.diff(pb.s))])
+    b[-1] = 0.0  # exact zero (the sum is zero up to rounding)
+    prof = ct.Profile.from_b(pb.s, b)
+    res = ct.Result(
+        problem=pb, profile=prof, method="socp", solver="x", status="optimal", solver_status="x", timings=ct.Timings()
+    )
+    kinds = [sw.kind for sw in detect_switches(prof)]
+    assert kinds == ["max-to-min", "min-to-max", "max-to-min"]
+    jump0 = metrics.torque_jump(pb, prof)
+    for name in ("bezier", "improved-bezier"):
+        out = smooth(res, name)
+        assert metrics.grid_violation(pb, out.profile) <= tol.GRID_VIOLATION
+        assert metrics.torque_jump(pb, out.profile) < jump0
+        assert any("3 switch(es) found" in note for note in out.notes)
 
 
 # ----------------------------------------------------------------------------- smooth-socp vs the smoothers

@@ -547,11 +547,12 @@ def smooth_profile(
     s = profile.s
     b = profile.b.copy()
     name = "improved-bezier" if improved else "bezier"
-    switches = detect_switches(profile, opts.rule, gain=_torque_gain(problem))
-    if not switches:
-        return profile, (), (f"{name}: no switch of s̈ found; profile unchanged",)
-    tolerance = opts.mse_tolerance * max(float(np.ptp(np.sqrt(b))), 1e-300)
     gain = _torque_gain(problem)
+    switches = detect_switches(profile, opts.rule, gain=gain)
+    if not switches:
+        left = float(_node_jumps(gain, s, b).max(initial=0.0))
+        return profile, (), (f"{name}: no switch of s̈ found; profile unchanged (largest torque jump {left:.3g} τmax)",)
+    tolerance = opts.mse_tolerance * max(float(np.ptp(np.sqrt(b))), 1e-300)
     notes: list[str] = []
     windows: list[Window] = []
     N = s.shape[0] - 1
@@ -786,8 +787,8 @@ def _smooth_kinks(
         sw = Switch(k, k, float(s[k]), 0.0, 0.0, float(jumps[k]), float("nan"), "kink")
         if found is None:
             notes.append(
-                f"{name}: torque jump {jumps[k]:.3g} at s={s[k]:.4g} (a kink): no local re-solve met the "
-                "limits and the time budget; left as it was"
+                f"{name}: torque jump {jumps[k]:.3g} left at s={s[k]:.4g} ({_why(windows, k)}): no local re-solve "
+                "met the limits and the time budget; left as it was"
             )
             log.info(notes[-1])
             break
@@ -795,7 +796,7 @@ def _smooth_kinks(
         jump = _window_jump(gain, s, trial, i0, i2)
         done.append(Window(sw, (i0, i2), None, None, None, "", viol, jump, trial[i0 : i2 + 1].copy()))
         notes.append(
-            f"{name}: torque jump {jumps[k]:.3g} at s={s[k]:.4g} (a kink of s̈, no switch): nodes {i0}-{i2} "
+            f"{name}: torque jump {jumps[k]:.3g} left at s={s[k]:.4g} ({_why(windows, k)}): nodes {i0}-{i2} "
             f"re-solved locally by smooth-SOCP with δ={delta:g}, largest jump there now {jump:.3g}"
         )
         log.info(notes[-1])
@@ -807,6 +808,13 @@ def _smooth_kinks(
         else:
             kept.append(w)
     return b, sorted([*kept, *done], key=lambda w: w.nodes[0]), notes
+
+
+def _why(windows: Sequence[Window], k: int) -> str:
+    """What a jump left at node k after the switches is, for the notes."""
+    if any(w.nodes[0] <= k <= w.nodes[1] for w in windows):
+        return "inside an earlier window, left by its curve or re-solve"
+    return "no switch: a kink of s̈"
 
 
 def _kink_trial(
