@@ -3,8 +3,8 @@
 * the exact stage backend (Fourier–Motzkin, numba or plain Python) against scipy's HiGHS on random stage LPs,
   against the CVXPY path (sets and profile), and its whole-pass kernels against its own per-LP interface;
 * the CVXPY stage path through Clarabel's data update against CVXPY's ordinary DPP re-solve;
-* the direct (scaled, pruned) Clarabel SOCP against the CVXPY model, and its row pruning and maximum
-  velocity curve against independent LPs.
+* the direct (scaled, pruned) Clarabel SOCP against the CVXPY model, its row pruning (box test, and the exact
+  polygon test over K ∩ L with its certificate) and maximum velocity curve against independent LPs.
 """
 
 from __future__ import annotations
@@ -231,6 +231,74 @@ def test_pruned_rows_never_bind(arm6_torque) -> None:
     assert dropped.any()
     assert np.all(values[dropped] <= rows.hi[dropped] + tol.GRID_VIOLATION)
     assert np.all(values[dropped] <= vmax[dropped] + tol.GRID_VIOLATION)  # the box really bounds the row
+
+
+def _cvxpy_optimum(problem: ct.Problem) -> np.ndarray:
+    model = SocpModel(problem, "CLARABEL", solver_options={"socp_backend": "cvxpy"})
+    b, _ = model._solve_once("socp")
+    return b
+
+
+@pytest.mark.skipif(not stage_exact.HAVE_NUMBA, reason="exact pruning needs the numba kernels")
+@pytest.mark.parametrize("name", ["arm6_torque", "arm6_vel_midpoint"])
+def test_exact_pruning_is_a_certified_relaxation(request, name: str) -> None:
+    """K ∩ L holds the optimum; the rows only the polygon test drops are slack there; same optimum, fewer rows."""
+    problem = request.getfixturevalue(name)
+    direct = DirectClarabelSocp(problem)
+    assert direct.intervals is not None
+    assert direct.rows_kept < direct.rows_box  # the polygon test drops more than the box test
+    b = _cvxpy_optimum(problem)
+    X = direct.intervals
+    assert np.all(b >= X[:, 0] - tol.GRID_VIOLATION) and np.all(b <= X[:, 1] + tol.GRID_VIOLATION)
+    values = problem.rows.value(np.diff(b) / (2.0 * problem.delta), problem.b_hat(b))
+    assert np.all(values[direct._relaxed_hi] <= problem.rows.hi[direct._relaxed_hi] + tol.GRID_VIOLATION)
+    assert np.all(values[direct._relaxed_lo] >= problem.rows.lo[direct._relaxed_lo] - tol.GRID_VIOLATION)
+    out = direct.solve()
+    assert out.raw_status == "Solved" and not any("relaxation" in a for a in direct.attempts)
+    assert direct._within_intervals(direct.b.value)
+    T = ct.Profile.from_b(problem.s, b).duration
+    assert ct.Profile.from_b(problem.s, np.maximum(direct.b.value, 0.0)).duration == pytest.approx(
+        T, rel=tol.FAST_PATH_DURATION_REL
+    )
+
+
+@pytest.mark.skipif(not stage_exact.HAVE_NUMBA, reason="exact pruning needs the numba kernels")
+def test_failed_relaxation_certificate_solves_with_all_rows(monkeypatch, arm6_torque) -> None:
+    import cvxtopp.formulations.socp as socp
+
+    reference = ct.solve(arm6_torque, "socp").duration
+    monkeypatch.setattr(socp, "RELAXATION_CHECK", -1.0)  # no optimum passes
+    direct = DirectClarabelSocp(arm6_torque)
+    out = direct.solve()
+    assert "relaxation left K ∩ L" in direct.attempts and out.raw_status == "Solved"
+    assert ct.Profile.from_b(arm6_torque.s, direct.b.value).duration == pytest.approx(
+        reference, rel=tol.FAST_PATH_DURATION_REL
+    )
+
+
+def test_row_ranges_match_highs(arm6_vel_midpoint) -> None:
+    """Each row's range over its stage polygon (rows, x ∈ X_k, x + 2Δu ∈ X_{k+1}) against HiGHS."""
+    data = StageData.linear(arm6_vel_midpoint)
+    rng = np.random.default_rng(3)
+    hi = rng.uniform(0.5, 2.0, data.N + 1)
+    X = np.column_stack([rng.uniform(0.0, 0.3, data.N + 1) * hi, hi])
+    w_min, w_max, bad = stage_exact.row_ranges(data, X)
+    checked = 0
+    for k in range(0, data.N, 7):
+        A = np.column_stack([data.Au[k], data.Ax[k]])
+        A_ub = np.vstack([A, -A, [data.two_delta[k], 1.0], [-data.two_delta[k], -1.0]])
+        b_ub = np.concatenate([data.hi[k], -data.lo[k], [X[k + 1, 1], -X[k + 1, 0]]])
+        bounds = [(None, None), (X[k, 0], X[k, 1])]
+        for i in range(data.Au.shape[1]):
+            res = linprog(A[i], A_ub=A_ub, b_ub=b_ub, bounds=bounds, method="highs")
+            if res.status == 2:  # empty polygon
+                assert np.isinf(w_min[k, i]) and bad >= 0
+                continue
+            checked += 1
+            assert res.status == 0 and res.fun == pytest.approx(w_min[k, i], abs=tol.EXACT_VS_HIGHS)
+            res = linprog(-A[i], A_ub=A_ub, b_ub=b_ub, bounds=bounds, method="highs")
+            assert -res.fun == pytest.approx(w_max[k, i], abs=tol.EXACT_VS_HIGHS)
+    assert checked >= 20
 
 
 def test_direct_socp_cascade_falls_back_and_keeps_raw_status(monkeypatch, circle100) -> None:

@@ -34,6 +34,8 @@ from ..problem import Problem
 from ..result import Profile, Result, Timings
 from .base import CvxpySolve, SolveOutcome, check_outcome, register, resolve_solver
 from .polish import polish
+from .stage_exact import row_ranges as stage_exact_row_ranges
+from .toppra_lp import StageData
 
 log = logging.getLogger(__name__)
 
@@ -180,6 +182,43 @@ def _accel_limited(problem: Problem, cap: np.ndarray, rows: object) -> np.ndarra
     return np.minimum(forward, backward)
 
 
+#: a row side is dropped when its extreme over the stage's polygon stays inside its bound by this (rows are
+#: normalised by τmax); the state intervals are widened by this relative amount first
+PRUNE_MARGIN = 1e-9
+#: the exact pruning of :func:`feasible_intervals` is used when the compiled kernels are there (numba) and the
+#: rows are linear; without numba the box test of :func:`point_bounds` alone is cheaper than plain-Python passes
+EXACT_PRUNE = True
+#: the pruned problem's optimum certifies the full one when it lies in the intervals X up to this, relative
+#: to max X (the interior-point solution meets its rows to tol_feas = 1e-7; the polish then makes it exact)
+RELAXATION_CHECK = 1e-7
+
+
+def feasible_intervals(problem: Problem) -> np.ndarray | None:
+    """Intervals [lo_k, hi_k] (N+1, 2) that hold every feasible b_k of the whole problem, or None.
+
+    They are K_k ∩ L_k, TOPP-RA's controllable and reachable sets (Pham & Pham 2018), computed exactly by
+    the 2-variable stage LPs of :mod:`.stage_exact` (numba kernels, ≈ 5 ms at N = 10⁴), and widened by
+    :data:`PRUNE_MARGIN` relative. None when numba is missing, the rows have √b̂ terms, or a set is empty
+    (the solver then reports the infeasibility as usual).
+    """
+    from . import stage_exact
+
+    if not (EXACT_PRUNE and stage_exact.HAVE_NUMBA) or problem.rows.has_sqrt:
+        return None
+    solver = stage_exact.ExactStageSolver(StageData.linear(problem), {})
+    K, bad, _ = solver.controllable_sets(problem.b_end)
+    if bad >= 0:
+        return None
+    L, _, _ = solver.reachable_sets(problem.b_start)
+    lo, hi = np.maximum(K[:, 0], L[:, 0]), np.minimum(K[:, 1], L[:, 1])
+    if not (np.isfinite(lo).all() and np.isfinite(hi).all()):
+        return None  # NaN past an empty reachable set
+    pad = PRUNE_MARGIN * max(1.0, float(hi.max(initial=0.0)))
+    if (lo > hi + pad).any():
+        return None
+    return np.column_stack([np.maximum(lo - pad, 0.0), np.maximum(hi, lo) + pad])
+
+
 class _BValue:
     """Holds the latest b (N+1,) of the direct path, read like a CVXPY variable's ``.value``."""
 
@@ -198,13 +237,23 @@ class DirectClarabelSocp:
     * a is eliminated, a_k = (b_{k+1} − b_k)/(2Δ_k);
     * rows that provably cannot bind are dropped: a row side whose extreme over a box containing the
       point's admissible set (:func:`point_bounds`) stays inside its bound by 1e-9 is no facet of that set;
-    * caps b_k ≤ b_upper_k are kept only where the maximum velocity curve does not already imply them.
+    * caps b_k ≤ b_upper_k are kept only where the maximum velocity curve does not already imply them;
+    * with ``exact_prune`` (and numba), far more rows go, by a relaxation with a certificate. Every feasible
+      b_k lies in X_k = K_k ∩ L_k, TOPP-RA's controllable and reachable sets (Pham & Pham 2018), computed
+      exactly by :func:`feasible_intervals`. A row side that stays inside its bound by 1e-9 over stage k's
+      polygon (all rows of stage k, b_k ∈ X_k, b_{k+1} ∈ X_{k+1}; :func:`.stage_exact.row_ranges`) is
+      dropped. With the bounds b ∈ X added, the reduced problem would have the same feasible set (a point of
+      it that broke a dropped row would give, on the segment to a feasible point, a point of the polygon where
+      that row is tight). The bounds are not added (UR5, N = 1000: they cost 14 → 20 iterations, as many rows
+      as they save); the problem without them is a relaxation, and its optimum is the full problem's
+      optimum whenever it lies in X, which :meth:`solve` checks. On UR5 this keeps 2.6 of the 12 row sides
+      per stage (the box test keeps 5.8).
 
     ``solve()`` returns a :class:`SolveOutcome` with Clarabel's raw status; when the first attempt is not
-    "Solved" it is repeated once with :data:`FALLBACK_SETTINGS` and the better outcome is kept.
+    "Solved" it is repeated with other settings (see :meth:`solve`).
     """
 
-    def __init__(self, problem: Problem, options: dict[str, object] | None = None) -> None:
+    def __init__(self, problem: Problem, options: dict[str, object] | None = None, *, exact_prune: bool = True) -> None:
         import clarabel
 
         self._clarabel = clarabel
@@ -239,8 +288,22 @@ class DirectClarabelSocp:
             F_box, F_min = np.maximum(F_lo, F_hi), np.minimum(F_lo, F_hi)
             vmax = F_box + np.maximum(G * b_lo[:, None], G * b_hi[:, None])
             vmin = F_min + np.minimum(G * b_lo[:, None], G * b_hi[:, None])
-        keep_hi = ~(vmax <= rows.hi - 1e-9)  # NaN (empty point) keeps the row
-        keep_lo = ~(vmin >= rows.lo + 1e-9)
+        keep_hi = ~(vmax <= rows.hi - PRUNE_MARGIN)  # NaN (empty point) keeps the row
+        keep_lo = ~(vmin >= rows.lo + PRUNE_MARGIN)
+        self.rows_box = int(keep_hi.sum() + keep_lo.sum())
+        # exact pruning (a relaxation with a certificate, see the class docstring): drop the row sides that stay
+        # inside their bounds over stage k's polygon (its rows, b_k ∈ X_k, b_{k+1} ∈ X_{k+1})
+        X = feasible_intervals(problem) if exact_prune else None
+        if X is not None:
+            w_min, w_max, bad = stage_exact_row_ranges(StageData.linear(problem), X)
+            if bad < 0:
+                self._relaxed_hi = keep_hi & (w_max <= rows.hi - PRUNE_MARGIN)
+                self._relaxed_lo = keep_lo & (w_min >= rows.lo + PRUNE_MARGIN)
+                keep_hi &= ~self._relaxed_hi
+                keep_lo &= ~self._relaxed_lo
+            else:
+                X = None
+        self.intervals = X
         self.rows_kept = int(keep_hi.sum() + keep_lo.sum())
         self.rows_total = 2 * N * r
 
@@ -387,8 +450,31 @@ class DirectClarabelSocp:
                 log.info("socp/CLARABEL direct: %s after %d iterations; next attempt", out.raw_status, out.iterations)
         assert best is not None
         out, b = best
+        if b is not None and self.intervals is not None and not self._within_intervals(b):
+            # the relaxation's optimum left X: it is no certificate; solve the problem with every row
+            log.info("socp/CLARABEL direct: the pruned problem's optimum leaves K ∩ L; solving with all rows")
+            full = DirectClarabelSocp(self.problem, self.options, exact_prune=False)
+            out = full.solve()
+            self.attempts += ["relaxation left K ∩ L", *full.attempts]
+            seconds, iters = seconds + out.seconds, iters + out.iterations
+            b = full.b.value
         self.b.value = b
         return SolveOutcome(out.status, out.raw_status, iters, seconds)
+
+    def _within_intervals(self, b: np.ndarray) -> bool:
+        """The certificate: b (N+1,) lies in X and meets the rows only the exact pruning dropped.
+
+        Both to the solver's accuracy, :data:`RELAXATION_CHECK` (b relative to max X; the rows are normalised).
+        """
+        assert self.intervals is not None
+        X, problem, rows = self.intervals, self.problem, self.problem.rows
+        slack = RELAXATION_CHECK * max(1.0, float(X[:, 1].max(initial=0.0)))
+        if not (np.all(b >= X[:, 0] - slack) and np.all(b <= X[:, 1] + slack)):
+            return False
+        value = rows.F * (np.diff(b) / (2.0 * problem.delta))[:, None] + rows.G * problem.b_hat(b)[:, None]
+        excess_hi = (value - rows.hi)[self._relaxed_hi]
+        excess_lo = (rows.lo - value)[self._relaxed_lo]
+        return bool(excess_hi.max(initial=0.0) <= RELAXATION_CHECK and excess_lo.max(initial=0.0) <= RELAXATION_CHECK)
 
 
 class SocpModel:

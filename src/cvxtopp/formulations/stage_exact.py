@@ -34,7 +34,7 @@ from .toppra_lp import StageData, StageSolver, register_stage_solver
 
 log = logging.getLogger(__name__)
 
-__all__ = ["ExactStageSolver", "HAVE_NUMBA"]
+__all__ = ["ExactStageSolver", "HAVE_NUMBA", "row_ranges"]
 
 try:  # optional compiled kernels
     from numba import njit as _njit
@@ -251,6 +251,69 @@ def _reachable(Au, Ax, lo, hi, dd, x_upper, b_start, chi, L):  # pragma: no cove
             L[k + 1, 0] = y_lo
             L[k + 1, 1] = y_hi
     return 0
+
+
+@_jit
+def _row_ranges(Au, Ax, lo, hi, dd, X, w_min, w_max):  # pragma: no cover - compiled
+    """Range of every row over its stage's polygon, into w_min, w_max (N, r); returns the first empty stage or −1.
+
+    The polygon of stage k is {(u, x) : lo_k ≤ Au_k·u + Ax_k·x ≤ hi_k, X_k0 ≤ x ≤ X_k1,
+    X_{k+1,0} ≤ x + dd_k·u ≤ X_{k+1,1}}; row i's range over it is the projection onto w = Au_ki·u + Ax_ki·x.
+    """
+    N, r = Au.shape
+    m_max = 2 * r + 4
+    a = np.empty(m_max)
+    b = np.empty(m_max)
+    c = np.empty(m_max)
+    bad = -1
+    for k in range(N):
+        for i in range(r):
+            cu = Au[k, i]
+            cx = Ax[k, i]
+            if cu == 0.0 and cx == 0.0:
+                w_min[k, i] = 0.0
+                w_max[k, i] = 0.0
+                continue
+            m = _fill(Au[k], Ax[k], lo[k], hi[k], dd[k], X[k, 0], X[k, 1], X[k + 1, 0], X[k + 1, 1], cu, cx, a, b, c)
+            w_lo, w_hi, ok = _project(a, b, c, m)
+            if ok == 0:
+                w_lo = -np.inf
+                w_hi = np.inf
+                if bad < 0:
+                    bad = k
+            w_min[k, i] = w_lo
+            w_max[k, i] = w_hi
+    return bad
+
+
+def row_ranges(data: StageData, sets: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """Exact range of each row over its stage's feasible polygon, given bounds on the states.
+
+    Parameters
+    ----------
+    data : StageData
+        Rows lo ≤ Au·u + Ax·x ≤ hi, shape (N, r).
+    sets : ndarray, shape (N+1, 2)
+        An interval [X_k0, X_k1] for every state x_k = b_k (for instance K_k ∩ L_k, which holds every
+        feasible b_k of the whole problem).
+
+    Returns
+    -------
+    w_min, w_max : ndarray, shape (N, r)
+        min and max of Au_ki·u + Ax_ki·x over stage k's polygon (rows, X_k ∋ x, X_{k+1} ∋ x + 2Δ_k·u);
+        ∓inf at stages whose polygon is empty.
+    bad : int
+        The first stage with an empty polygon, −1 if none.
+    """
+    Au = np.ascontiguousarray(data.Au, dtype=float)
+    w_min, w_max = np.empty_like(Au), np.empty_like(Au)
+    X = np.ascontiguousarray(sets, dtype=float)
+    bad = _row_ranges(
+        Au, np.ascontiguousarray(data.Ax, dtype=float), np.ascontiguousarray(data.lo, dtype=float),
+        np.ascontiguousarray(data.hi, dtype=float), np.ascontiguousarray(data.two_delta, dtype=float), X, w_min,
+        w_max,
+    )  # fmt: skip
+    return w_min, w_max, int(bad)
 
 
 class ExactStageSolver(StageSolver):
