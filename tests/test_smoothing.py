@@ -302,6 +302,20 @@ def test_close_switches() -> None:
         assert any("3 switch(es) found" in note for note in out.notes)
 
 
+@pytest.mark.parametrize("method", ["socp", "toppra-lp"])
+def test_smoothing_with_viscous_friction(method: str) -> None:
+    # the seed's circle with Coulomb and viscous friction: the local re-solves linearise √b̂ from above
+    # (convex–concave iterations), and the result is judged by the exact rows
+    robot = ct.Robot.two_link(coulomb=(1.0, 0.5), viscous=(2.0, 1.0))
+    pb = ct.Problem(robot, ct.JointPath.two_link_circle(), 300)
+    assert pb.rows.has_sqrt
+    base = ct.solve(pb, method)
+    out = smooth(base, "improved-bezier")
+    assert metrics.grid_violation(pb, out.profile) <= tol.GRID_VIOLATION
+    assert metrics.torque_jump(pb, out.profile) < 0.5 * metrics.torque_jump(pb, base.profile)
+    assert any("re-solved locally" in n for n in out.notes)
+
+
 # ----------------------------------------------------------------------------- smooth-socp vs the smoothers
 
 

@@ -44,9 +44,10 @@ When no candidate is admissible, these repairs are tried in order until one is:
 a. p1 lowered by 0.5, 1 and 2 times its depth below the profile (the ends are chosen again);
 b. the window shrunk (each side's point count halved, lines refitted) with a. again, while each side keeps
    ≥ ``min_points`` points;
-c. (``local_resolve``, no viscous friction; also tried when the best curve still leaves a torque jump above
+c. (``local_resolve``; also tried when the best curve still leaves a torque jump above
    ``jump_accept``, and then kept only if smoother) the window re-solved by the smooth-SOCP with torque-jump bound
-   δ ∈ {0.1, 0.2, 0.5} on the window, with b and the neighbouring s̈ fixed at both ends, for the window grown
+   δ ∈ {0.09, 0.2, 0.5} on the window (viscous friction: convex–concave iterations), with b and the
+   neighbouring s̈ fixed at both ends, for the window grown
    ×1, ×2, ×4 about its centre and last from the previous window's start to the path end (a window never
    starts inside an earlier one; it takes that one in). This is needed at notches (min-to-max switches):
    there the profile touches the maximum velocity curve between a decelerating arc that is the boundary of
@@ -574,6 +575,8 @@ def smooth_profile(
             windows.append(Window(sw, (sw.first, sw.last), left, right, None, "kept: no side points", 0.0, np.nan))
             continue
         window = _smooth_one(problem, gain, b, sw, left, right, improved, opts, windows)
+        if window.resolved is not None:  # earlier windows it took in are gone (counted as inside it)
+            windows = [w for w in windows if not (window.nodes[0] <= w.nodes[0] and w.nodes[1] <= window.nodes[1])]
         windows.append(window)
         if window.curve is not None:
             b = _apply(s, b, window.curve, *window.nodes)
@@ -812,7 +815,7 @@ def _smooth_kinks(
 
 def _why(windows: Sequence[Window], k: int) -> str:
     """What a jump left at node k after the switches is, for the notes."""
-    if any(w.nodes[0] <= k <= w.nodes[1] for w in windows):
+    if any(w.nodes[0] <= k <= w.nodes[1] and (w.curve is not None or w.resolved is not None) for w in windows):
         return "inside an earlier window, left by its curve or re-solve"
     return "no switch: a kink of s̈"
 
@@ -857,6 +860,8 @@ LOCAL_GROWTH = (1.0, 2.0, 4.0)
 KINK_LEAD = 0.01
 #: At most this many kinks are re-solved per profile, step 6.
 KINK_PASSES = 4
+#: Convex–concave iterations of a local re-solve with viscous friction.
+LOCAL_CCP_ITERATIONS = 8
 
 
 def _local_resolve(problem: Problem, b: np.ndarray, i0: int, i2: int, delta: float) -> np.ndarray | None:
@@ -865,8 +870,10 @@ def _local_resolve(problem: Problem, b: np.ndarray, i0: int, i2: int, delta: flo
     The sub-problem spans nodes i0−1…i2+1 (clipped to the grid); b is fixed at i0−1, i0, i2, i2+1, so s̈ outside
     the window and on its first/last interval's neighbours is unchanged, and the jump rows of
     :class:`~cvxtopp.formulations.socp.SocpModel` (``max_jump=δ``) bound the torque jump at every node
-    i0…i2, the two junctions included. It minimises the window's duration; it is only used without viscous
-    friction (no convex–concave iterations here).
+    i0…i2, the two junctions included. It minimises the window's duration. With viscous friction the √b̂ rows
+    are linearised from above at the current window (convex–concave iterations, as the SOCP does; each iterate
+    is feasible for the exact rows), at most :data:`LOCAL_CCP_ITERATIONS` times, stopping when the window's
+    time changes by less than 1e-9 relative.
     """
     import cvxpy as cp
 
@@ -874,7 +881,7 @@ def _local_resolve(problem: Problem, b: np.ndarray, i0: int, i2: int, delta: flo
 
     N = problem.N
     lo, hi = max(i0 - 1, 0), min(i2 + 1, N)
-    if hi - lo < 3 or problem.rows.has_sqrt:
+    if hi - lo < 3:
         return None
     sd = np.sqrt(b)
     sub = Problem(
@@ -896,14 +903,25 @@ def _local_resolve(problem: Problem, b: np.ndarray, i0: int, i2: int, delta: flo
     if hi > i2:
         cons.append(model.b[i2 - lo] == b[i2])
     local = cp.Problem(model.cvx.objective, cons)
-    try:
-        with warnings.catch_warnings():  # an inaccurate solve is judged by the window check, not trusted
-            warnings.simplefilter("ignore")
-            local.solve(solver="CLARABEL")
-    except cp.error.SolverError:
-        return None
-    if local.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or model.b.value is None:
+    b_bar, best, best_t = b[lo : hi + 1], None, np.inf
+    for _ in range(LOCAL_CCP_ITERATIONS if model.alpha is not None else 1):
+        if model.alpha is not None:
+            model._set_tangent(sub.b_hat(b_bar))
+        try:
+            with warnings.catch_warnings():  # an inaccurate solve is judged by the window check, not trusted
+                warnings.simplefilter("ignore")
+                local.solve(solver="CLARABEL")
+        except cp.error.SolverError:
+            break
+        if local.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or model.b.value is None:
+            break
+        b_bar = np.maximum(np.asarray(model.b.value, dtype=float), 0.0)
+        t = profile_duration(sub.s, b_bar)
+        if t >= best_t * (1.0 - 1e-9):
+            break
+        best, best_t = b_bar, t
+    if best is None:
         return None
     out = b.copy()
-    out[i0 + 1 : i2] = np.maximum(np.asarray(model.b.value)[i0 + 1 - lo : i2 - lo], 0.0)
+    out[i0 + 1 : i2] = best[i0 + 1 - lo : i2 - lo]
     return out
