@@ -90,8 +90,8 @@ CLARABEL_STATUS = {
 #: already scaled (rows by τmax, b by σ), and Clarabel's own equilibration on top of that costs iterations
 #: (UR5, N = 1000: 17 → 14; N = 10⁴: 23 → 20). A relative gap of 1e-7 bounds the duration's excess over the
 #: optimum by 1e-7·T, ten times inside the 1e-6 the results promise (measured: ≤ 3e-8 on 54 problems), and
-#: saves the last crawling iteration or two at large N (the objective is normalised to O(1), so the absolute
-#: gap is a relative one too).
+#: saves the last crawling iteration or two at large N (the objective is normalised, see
+#: :data:`OBJECTIVE_SCALE`, so the absolute gap is a relative one too).
 DIRECT_SETTINGS: dict[str, object] = {
     "tol_feas": 1e-7,
     "tol_gap_abs": 1e-7,
@@ -99,6 +99,11 @@ DIRECT_SETTINGS: dict[str, object] = {
     "iterative_refinement_enable": False,
     "equilibrate_enable": False,
 }
+#: the direct SOCP's objective at δ = 1 (Σ 2Δ_k ρ_k, the duration of b = σ, is scaled to this). Its duals
+#: (interval cones, limit rows) are then ~10/N each rather than 1/N, closer to Clarabel's unit starting point:
+#: 10 % fewer iterations than 1 on 76 problems (UR5, N = 1000: 13 → 12; N = 10⁴: 17 → 16), durations alike
+#: to 4e-8 (30 saves no more and moves them by 1e-7)
+OBJECTIVE_SCALE = 10.0
 #: the second attempt when the first does not end "Solved": Clarabel's defaults with tol_feas 1e-7.
 FALLBACK_SETTINGS: dict[str, object] = {"tol_feas": 1e-7}
 #: the third: shorter steps (measured at N = 30000: "AlmostSolved" with the first settings, "Solved" here).
@@ -233,7 +238,7 @@ class DirectClarabelSocp:
     * b_k = σ_k β_k with σ_k = min(b_upper_k, the maximum velocity curve implied at k) so β = O(1);
       e_k = √σ_k ε_k with ε_k² ≤ β_k (rotated cone); the interval time cone d_k·(e_k + e_{k+1}) ≥ 1 is
       written as δ_k·y_k ≥ 1 with y_k = ρ_k(√σ_k ε_k + √σ_{k+1} ε_{k+1}), ρ_k = 1/(√σ_k + √σ_{k+1}),
-      d_k = ρ_k δ_k, minimise Σ 2Δ_k ρ_k δ_k (divided by its value at δ = 1, to make it O(1));
+      d_k = ρ_k δ_k, minimise Σ 2Δ_k ρ_k δ_k (scaled to :data:`OBJECTIVE_SCALE` at δ = 1);
     * a is eliminated, a_k = (b_{k+1} − b_k)/(2Δ_k);
     * rows that provably cannot bind are dropped: a row side whose extreme over a box containing the
       point's admissible set (:func:`point_bounds`) stays inside its bound by 1e-9 is no facet of that set;
@@ -362,11 +367,11 @@ class DirectClarabelSocp:
         m += 3 * N
         A = sp.csc_matrix((np.concatenate(V), (np.concatenate(rows_i), np.concatenate(J))), shape=(m, nx))
         rhs = np.concatenate(B)
-        # objective Σ 2Δ_k ρ_k δ_k, divided by its value at δ = 1 (the duration of b = σ), so that it is O(1)
-        # and Clarabel's absolute and relative gaps say the same (tiny motions have T ~ 1e-3 s)
+        # objective Σ 2Δ_k ρ_k δ_k, scaled to OBJECTIVE_SCALE at δ = 1 (b = σ), so that it is O(10) and
+        # Clarabel's absolute gap is a relative one too (tiny motions have T ~ 1e-3 s)
         q = np.zeros(nx)
         q[idd:] = 2.0 * problem.delta * rho
-        q /= max(float(q.sum()), 1e-300)
+        q *= OBJECTIVE_SCALE / max(float(q.sum()), 1e-300)
         # Interleave by stage, (β_k, ε_k, δ_k) and (rows of point k, cap k, cone k, interval cone k): the KKT
         # matrix becomes banded in this order, and the factorisation is ~1.5-2x faster than with the blocks.
         nn_stage = np.concatenate([point[keep_hi], point[keep_lo], cap])
