@@ -91,13 +91,17 @@ CLARABEL_STATUS = {
 #: (UR5, N = 1000: 17 → 14; N = 10⁴: 23 → 20). A relative gap of 1e-7 bounds the duration's excess over the
 #: optimum by 1e-7·T, ten times inside the 1e-6 the results promise (measured: ≤ 3e-8 on 54 problems), and
 #: saves the last crawling iteration or two at large N (the objective is normalised, see
-#: :data:`OBJECTIVE_SCALE`, so the absolute gap is a relative one too).
+#: :data:`OBJECTIVE_SCALE`, so the absolute gap is a relative one too). Static regularisation is off: writing
+#: it onto the permuted KKT diagonal and back every iteration is scattered memory traffic (CPU time at
+#: N = 10⁴: −11 %, N = 1000: −5 %); QDLDL's dynamic regularisation still guards small pivots, iterations and
+#: durations were unchanged (to 1e-11) on 76 problems, and the fallback runs with Clarabel's defaults.
 DIRECT_SETTINGS: dict[str, object] = {
     "tol_feas": 1e-7,
     "tol_gap_abs": 1e-7,
     "tol_gap_rel": 1e-7,
     "iterative_refinement_enable": False,
     "equilibrate_enable": False,
+    "static_regularization_enable": False,
 }
 #: the direct SOCP's objective at δ = 1 (Σ 2Δ_k ρ_k, the duration of b = σ, is scaled to this). Its duals
 #: (interval cones, limit rows) are then ~10/N each rather than 1/N, closer to Clarabel's unit starting point:
