@@ -196,6 +196,7 @@ def measure(grids: list[int], repeats: int, skip: dict[str, int]) -> tuple[dict,
     path = ct.JointPath.random_waypoints(robot.dof, seed=1)
     found, notes = tools()
     run_ours(robot, path, 50, "toppra-lp", "exact")  # compile / load the numba kernels
+    run_ours(robot, path, 50, "socp", None)  # ... and the SOCP's row-pruning kernel
     table: dict[tuple[str, int], tuple[float, float, str]] = {}
     for N in grids:
         for name, tool in found.items():
@@ -264,10 +265,37 @@ for whole passes: all three passes at N = 1000 in ≈ 0.6 ms, so its end-to-end 
 coefficients (≈ 5 ms). The first call in a process loads the compiled kernels from numba's cache (≈ 0.3–0.6 s;
 the very first compile ≈ 2–3 s); without numba the same code runs as plain Python.
 
+**SOCP scaling to N = 10⁴** (UR5, ``random_waypoints(6, seed=1)``, the path of the table above; Clarabel's
+iteration counts are exact, times are best-of-3 wall or CPU time in one process, load ≈ 1):
+
+| lever | N = 1000 | N = 10⁴ |
+|---|---|---|
+| Clarabel equilibration off (rows and b already scaled) | 17 → 14 iterations | 23 → 20 iterations |
+| relative gap 1e-7 (T within 1e-7·T of the optimum; measured ≤ 3e-8) | 14 → 13 | 20 → 19 |
+| exact pruning over K ∩ L: row sides kept (of 12 per stage) | 5809 → 2578 | 58119 → 26039 |
+| … its iterations, time per iteration | 13 → 13, 1.90 → 1.44 ms | 19 → 17, 35 → 26 ms |
+| … the same with the bounds b ∈ K ∩ L as rows (not used) | 20 iterations | 21 iterations |
+| objective scaled to 10 at b = σ (duals ~10/N) | 13 → 12 | 17 → 16 |
+| static regularisation off (CPU time) | −5 % | −11 % |
+| end to end (peer table, before → after this work) | 54.9 → ≈ 34 ms | 1117 → ≈ 480 ms |
+
+The exact pruning solves a relaxation (the rows that only the polygon test over K ∩ L drops are left out,
+and so are the bounds b ∈ K ∩ L, which cost more iterations than the rows they save) and accepts its optimum
+only with a certificate: it lies in K ∩ L and meets the dropped rows (else the full problem is solved; on 76
+test problems it never was). Durations: within 4e-8 of the previous build on 76 problems (UR5, arm6 with and
+without velocity limits, N = 100/1000/300-midpoint, 6 seeds). At N = 30000 with velocity caps (arm6) the first
+attempt takes 35 iterations instead of 25 without equilibration (still "Solved", T within 1.2e-8).
+
 **Left as it is.** ``dynamics.py``: three RNEA calls per point (≈ 5 µs a point) are the floor for the exact
 backend; pinocchio has no batched RNEA in Python, so there is nothing to vectorise. SOCP time per Clarabel
-iteration grows faster than N between 1000 and 10000 (2.2 → 41 ms, 19×): every phase grows alike, including
-O(n) vector operations, so the KKT working set leaving the cache is the cause, not fill-in.
+iteration still grows faster than N between 1000 and 10000 (1.24 → 19.1 ms, 15×) and iterations grow
+12 → 16. This is Clarabel on this machine, not the formulation: a synthetic banded LP with the same KKT size
+(13k → 131k) takes 1.26 → 23.8 ms per iteration (19×), 16 → 20 iterations, 5 → 81 ms setup. No fill-in:
+QDLDL's factor has 3.7 entries per KKT row at both sizes (measured before the exact pruning). Streaming
+vector operations cost the same per element at both sizes (0.45 ns), but random gathers double
+(1.8 → 3.6 ns) once the arrays leave the 2 MiB L2 cache, and the AMD-ordered factorisation, solves and KKT
+updates are such gathers. Clarabel offers no ordering option; only a smaller KKT helps, and the cone rows
+(6 per stage, with 3 variables and ≈ 2.6 limit rows) are now most of it.
 """
 
 RATIOS = (

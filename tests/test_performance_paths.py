@@ -333,3 +333,25 @@ def test_exact_backend_under_friction_passes(two_link, circle) -> None:
     assert exact.status == cvx.status == "optimal"
     assert exact.duration == pytest.approx(cvx.duration, rel=tol.FAST_PATH_DURATION_REL)
     assert metrics.grid_violation(problem, exact.profile) <= tol.GRID_VIOLATION
+
+
+@pytest.mark.skipif(not stage_exact.HAVE_NUMBA, reason="compares the numba sweeps with their Python source")
+def test_compiled_polish_equals_python_sweeps(arm6_torque) -> None:
+    """The polish's numba sweeps give the plain-Python answer bit for bit, and a feasible profile."""
+    from cvxtopp.formulations import polish as polish_module
+
+    problem = arm6_torque
+    b = ct.solve(problem, "socp").profile.b
+    rng = np.random.default_rng(5)
+    noisy = b * (1 + 1e-6 * rng.standard_normal(b.size))
+    noisy[0], noisy[-1] = problem.b_start, problem.b_end
+    out, moved, ok = polish_module.polish(problem, noisy)
+    assert ok and moved > 0.0
+    assert metrics.grid_violation(problem, ct.Profile.from_b(problem.s, out)) <= tol.GRID_VIOLATION
+    rows, w0, w1 = problem.rows, *problem.weights
+    two_delta = 2.0 * problem.delta[:, None]
+    P, Q = -rows.F / two_delta + w0 * rows.G, rows.F / two_delta + w1 * rows.G
+    plain = np.maximum(noisy, 0.0)
+    slack = 1e-12 * plain.max()
+    assert polish_module._sweeps.py_func(P, Q, rows.lo, rows.hi, problem.b_upper, plain, slack)
+    np.testing.assert_array_equal(plain, out)

@@ -19,21 +19,54 @@ from __future__ import annotations
 import numpy as np
 
 from ..problem import Problem
+from .stage_exact import _jit
 
 __all__ = ["polish"]
 
 
-def _interval(coef: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[float, float]:
-    """{x : lo ≤ coef·x ≤ hi} for rows with coef ≠ 0, as (lower, upper)."""
-    pos, neg = coef > 0, coef < 0
-    lower, upper = -np.inf, np.inf
-    if pos.any():
-        lower = max(lower, float(np.max(lo[pos] / coef[pos])))
-        upper = min(upper, float(np.min(hi[pos] / coef[pos])))
-    if neg.any():
-        lower = max(lower, float(np.max(hi[neg] / coef[neg])))
-        upper = min(upper, float(np.min(lo[neg] / coef[neg])))
+@_jit
+def _interval(coef, lo, hi):  # pragma: no cover - compiled
+    """{x : lo ≤ coef·x ≤ hi} over the rows with coef ≠ 0, as (lower, upper)."""
+    lower = -np.inf
+    upper = np.inf
+    for i in range(coef.shape[0]):
+        c = coef[i]
+        if c > 0.0:
+            lower = max(lower, lo[i] / c)
+            upper = min(upper, hi[i] / c)
+        elif c < 0.0:
+            lower = max(lower, hi[i] / c)
+            upper = min(upper, lo[i] / c)
     return lower, upper
+
+
+@_jit
+def _clip(out, k, lower, upper, cap, slack):  # pragma: no cover - compiled
+    """Move out[k] the least into [max(lower, 0), min(upper, cap_k)]; False when that is empty."""
+    lower = max(lower, 0.0)
+    upper = min(upper, cap[k])
+    if lower > upper + slack:
+        return False
+    out[k] = min(max(out[k], lower), upper) if lower <= upper else 0.5 * (lower + upper)
+    return True
+
+
+@_jit
+def _sweeps(P, Q, lo, hi, cap, out, slack):  # pragma: no cover - compiled
+    """The backward then forward sweep of :func:`polish` on ``out`` (N+1,) in place; False if one failed."""
+    N = P.shape[0]
+    for k in range(N - 1, 0, -1):  # row k, choose b_k given b_{k+1}
+        lower, upper = _interval(P[k], lo[k] - Q[k] * out[k + 1], hi[k] - Q[k] * out[k + 1])
+        if not _clip(out, k, lower, upper, cap, slack):
+            return False
+    for k in range(N - 1):  # row k, choose b_{k+1} given b_k
+        lower, upper = _interval(Q[k], lo[k] - P[k] * out[k], hi[k] - P[k] * out[k])
+        if k == N - 2:  # the last row also constrains b_{N-1}, with b_N fixed
+            l2, u2 = _interval(P[N - 1], lo[N - 1] - Q[N - 1] * out[N], hi[N - 1] - Q[N - 1] * out[N])
+            lower, upper = max(lower, l2), min(upper, u2)
+        if not _clip(out, k + 1, lower, upper, cap, slack):
+            return False
+    return True
 
 
 def polish(problem: Problem, b: np.ndarray) -> tuple[np.ndarray, float, bool]:
@@ -41,7 +74,8 @@ def polish(problem: Problem, b: np.ndarray) -> tuple[np.ndarray, float, bool]:
 
     A backward sweep (k = N−1…1) clips b_k into row k's interval given b_{k+1}; a forward sweep
     (k = 0…N−2) then clips b_{k+1} into row k's interval given b_k (and, at the end, row N−1's interval
-    given the fixed b_N), which repairs the rows next to the fixed b_0.
+    given the fixed b_N), which repairs the rows next to the fixed b_0. The sweeps are compiled with numba
+    when it is installed (≈ 2 µs a point as plain Python loops over numpy rows, ≈ 20 ns compiled).
 
     Returns
     -------
@@ -54,37 +88,18 @@ def polish(problem: Problem, b: np.ndarray) -> tuple[np.ndarray, float, bool]:
         returned unchanged.
     """
     rows = problem.rows
-    N = problem.N
     b_in = np.maximum(np.asarray(b, dtype=float), 0.0)
     a_in = np.diff(b_in) / (2.0 * problem.delta)
     if rows.violation(a_in, problem.b_hat(b_in)).max(initial=0.0) == 0.0 and (b_in <= problem.b_upper).all():
         return b_in, 0.0, True  # already exactly feasible: nothing to move
     w0, w1 = problem.weights
     two_delta = 2.0 * problem.delta[:, None]
-    P = -rows.F / two_delta + w0 * rows.G
-    Q = rows.F / two_delta + w1 * rows.G
+    P = np.ascontiguousarray(-rows.F / two_delta + w0 * rows.G)
+    Q = np.ascontiguousarray(rows.F / two_delta + w1 * rows.G)
     h = rows.H * np.sqrt(np.maximum(problem.b_hat(b_in), 0.0))[:, None]
-    lo, hi = rows.lo - h, rows.hi - h
-    cap = problem.b_upper
+    lo, hi = np.ascontiguousarray(rows.lo - h), np.ascontiguousarray(rows.hi - h)
     out = b_in.copy()
     scale = max(float(b_in.max(initial=0.0)), 1e-300)
-    slack = 1e-12 * scale
-
-    def clip(k: int, lower: float, upper: float) -> bool:
-        lower, upper = max(lower, 0.0), min(upper, float(cap[k]))
-        if lower > upper + slack:
-            return False
-        out[k] = min(max(out[k], lower), upper) if lower <= upper else 0.5 * (lower + upper)
-        return True
-
-    for k in range(N - 1, 0, -1):  # row k, choose b_k given b_{k+1}
-        if not clip(k, *_interval(P[k], lo[k] - Q[k] * out[k + 1], hi[k] - Q[k] * out[k + 1])):
-            return b_in, float("inf"), False
-    for k in range(N - 1):  # row k, choose b_{k+1} given b_k
-        lower, upper = _interval(Q[k], lo[k] - P[k] * out[k], hi[k] - P[k] * out[k])
-        if k == N - 2:  # the last row also constrains b_{N-1}, with b_N fixed
-            l2, u2 = _interval(P[N - 1], lo[N - 1] - Q[N - 1] * out[N], hi[N - 1] - Q[N - 1] * out[N])
-            lower, upper = max(lower, l2), min(upper, u2)
-        if not clip(k + 1, lower, upper):
-            return b_in, float("inf"), False
+    if not _sweeps(P, Q, lo, hi, np.ascontiguousarray(problem.b_upper, dtype=float), out, 1e-12 * scale):
+        return b_in, float("inf"), False
     return out, float(np.max(np.abs(out - b_in)) / scale), True
