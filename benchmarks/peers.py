@@ -277,7 +277,7 @@ iteration counts are exact, times are best-of-3 wall or CPU time in one process,
 | … the same with the bounds b ∈ K ∩ L as rows (not used) | 20 iterations | 21 iterations |
 | objective scaled to 10 at b = σ (duals ~10/N) | 13 → 12 | 17 → 16 |
 | static regularisation off (CPU time) | −5 % | −11 % |
-| end to end (peer table, before → after this work) | 54.9 → ≈ 34 ms | 1117 → ≈ 480 ms |
+| end to end (peer table, before → after; 3 runs at load ≈ 0.9) | 54.9 → 34–37 ms | 1117 → 478–566 ms |
 
 The exact pruning solves a relaxation (the rows that only the polygon test over K ∩ L drops are left out,
 and so are the bounds b ∈ K ∩ L, which cost more iterations than the rows they save) and accepts its optimum
@@ -285,6 +285,7 @@ only with a certificate: it lies in K ∩ L and meets the dropped rows (else the
 test problems it never was). Durations: within 4e-8 of the previous build on 76 problems (UR5, arm6 with and
 without velocity limits, N = 100/1000/300-midpoint, 6 seeds). At N = 30000 with velocity caps (arm6) the first
 attempt takes 35 iterations instead of 25 without equilibration (still "Solved", T within 1.2e-8).
+The exponent target (≤ 1.15) is met or missed by noise: 1.147, 1.181, 1.175 in three runs (best of 5, 5, 10).
 
 **Left as it is.** ``dynamics.py``: three RNEA calls per point (≈ 5 µs a point) are the floor for the exact
 backend; pinocchio has no batched RNEA in Python, so there is nothing to vectorise. SOCP time per Clarabel
