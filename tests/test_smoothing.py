@@ -165,14 +165,6 @@ def seed_results(seed_problem) -> dict[str, ct.Result]:
     return {"original": base, **{m: smooth(base, m) for m in ("bezier", "improved-bezier")}}
 
 
-def _changed_nodes_jump(problem: ct.Problem, before: ct.Profile, after: ct.Profile) -> tuple[float, float]:
-    """(max torque jump at nodes whose neighbouring s̈ changed, max torque jump elsewhere)."""
-    gain = np.abs(problem.nodes.m[1:-1]) / problem.robot.torque_scale
-    jump = (gain * np.abs(np.diff(after.a))[:, None]).max(axis=1)
-    changed = (np.abs(after.a[1:] - before.a[1:]) > 1e-12) | (np.abs(after.a[:-1] - before.a[:-1]) > 1e-12)
-    return float(jump[changed].max(initial=0.0)), float(jump[~changed].max(initial=0.0))
-
-
 def test_seed_smoothers_safe_short_and_continuous(seed_problem, seed_results) -> None:
     base = seed_results["original"]
     assert metrics.torque_jump(seed_problem, base.profile) > 1.5  # a bang–bang switch scores ≈ 2
@@ -185,8 +177,6 @@ def test_seed_smoothers_safe_short_and_continuous(seed_problem, seed_results) ->
         assert metrics.grid_violation(seed_problem, res.profile) <= tol.GRID_VIOLATION
         # the whole profile, the kink at s≈0.088 included (step 6 re-solves it), not only the switches
         assert metrics.torque_jump(seed_problem, res.profile) <= tol.SMOOTH_JUMP_MAX
-        at_switches, untouched = _changed_nodes_jump(seed_problem, base.profile, res.profile)
-        assert max(at_switches, untouched) <= tol.SMOOTH_JUMP_MAX
         assert res.timings.solve_s == base.timings.solve_s and res.timings.smoothing_s > 0
         assert any("switch(es) found" in n for n in res.notes)
         assert any("a kink of s̈" in n for n in res.notes)
@@ -215,6 +205,8 @@ def test_weight_rule_literal_k_reverses_the_order(seed_problem, seed_results) ->
     literal = smooth(base, "improved-bezier", weight_rule="K")
     assert literal.settings["smoothing"]["weight_rule"] == "K"
     assert literal.duration > seed_results["improved-bezier"].duration
+    # the literal weight K ≤ 1 lies under the plain curve: the seed's order of the two smoothers reverses
+    assert literal.duration > seed_results["bezier"].duration
     assert metrics.grid_violation(seed_problem, literal.profile) <= tol.GRID_VIOLATION
     with pytest.raises(ct.InvalidInputError, match="weight_rule"):
         smooth(base, "improved-bezier", weight_rule="2K")
@@ -228,8 +220,8 @@ def test_p1_weight_rules() -> None:
 
 
 def test_seed_kink_is_order_delta(two_link, circle) -> None:
-    # the largest jump left after smoothing sits on a kink of s̈ (the binding joint changes at s≈0.088):
-    # it falls like Δ (÷4 when N grows ×4), which a switch would not do
+    # the optimum's jump at the kink of s̈ near s≈0.088 (the binding joint changes; step 6 of the smoothers
+    # re-solves it) falls like Δ (÷4 when N grows ×4), which a switch would not do
     jumps = []
     for N in (500, 2000):
         pb = ct.Problem(two_link, circle, N)
@@ -279,6 +271,11 @@ def test_switch_near_a_path_end(end: str) -> None:
         assert metrics.torque_jump(pb, res.profile) <= tol.SMOOTH_JUMP_MAX
         assert 0 < res.duration / base.duration - 1 <= tol.SMOOTH_PENALTY_MAX
         assert any("re-solved locally" in n for n in res.notes)  # the repair is recorded
+        # the curve alone (no local re-solve) on a side of 6 points: admissible, a tenth of the jump
+        curve_only = smooth(base, name, local_resolve=False)
+        assert metrics.grid_violation(pb, curve_only.profile) <= tol.GRID_VIOLATION
+        assert metrics.torque_jump(pb, curve_only.profile) <= 0.11 * metrics.torque_jump(pb, base.profile)
+        assert any("1 smoothed by the curve" in n for n in curve_only.notes)
 
 
 def test_close_switches() -> None:
@@ -298,8 +295,13 @@ def test_close_switches() -> None:
     for name in ("bezier", "improved-bezier"):
         out = smooth(res, name)
         assert metrics.grid_violation(pb, out.profile) <= tol.GRID_VIOLATION
-        assert metrics.torque_jump(pb, out.profile) < jump0
+        assert metrics.torque_jump(pb, out.profile) <= tol.SMOOTH_JUMP_MAX
         assert any("3 switch(es) found" in note for note in out.notes)
+        # the curves alone: one per switch, the notch's included, admissible and 7x smoother
+        curve_only = smooth(res, name, local_resolve=False)
+        assert any("3 smoothed by the curve" in note for note in curve_only.notes)
+        assert metrics.grid_violation(pb, curve_only.profile) <= tol.GRID_VIOLATION
+        assert metrics.torque_jump(pb, curve_only.profile) <= jump0 / 7
 
 
 @pytest.mark.parametrize("method", ["socp", "toppra-lp"])
@@ -314,6 +316,20 @@ def test_smoothing_with_viscous_friction(method: str) -> None:
     assert metrics.grid_violation(pb, out.profile) <= tol.GRID_VIOLATION
     assert metrics.torque_jump(pb, out.profile) < 0.5 * metrics.torque_jump(pb, base.profile)
     assert any("re-solved locally" in n for n in out.notes)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("method", ["socp", "toppra-lp"])
+def test_smoothing_with_viscous_friction_seed_grid(method: str) -> None:
+    """The same at N = 1000 (run with -m slow): the whole-profile jump reaches the seed bar."""
+    robot = ct.Robot.two_link(coulomb=(1.0, 0.5), viscous=(2.0, 1.0))
+    pb = ct.Problem(robot, ct.JointPath.two_link_circle(), 1000)
+    base = ct.solve(pb, method)
+    for name in ("bezier", "improved-bezier"):
+        out = smooth(base, name)
+        assert metrics.grid_violation(pb, out.profile) <= tol.GRID_VIOLATION
+        assert metrics.torque_jump(pb, out.profile) <= tol.SMOOTH_JUMP_MAX
+        assert out.duration / base.duration - 1 <= tol.SMOOTH_PENALTY_MAX
 
 
 # ----------------------------------------------------------------------------- smooth-socp vs the smoothers

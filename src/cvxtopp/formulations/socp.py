@@ -580,7 +580,7 @@ class SocpModel:
         objective = cp.Minimize(2.0 * problem.delta @ d)
         t0 = time.perf_counter()
         if self.alpha is not None:
-            self._set_tangent(np.ones(N))
+            self.set_tangent(np.ones(N))
         self.cvx = cp.Problem(objective, cons)
         self.solver = solver
         self._solve = CvxpySolve(self.cvx, solver, solver_options)
@@ -600,7 +600,8 @@ class SocpModel:
         M = sp.csr_matrix((m.ravel(), (np.arange((N - 1) * n), k)), shape=((N - 1) * n, N - 1))
         return [cp.abs(M @ jump) <= max_jump]
 
-    def _set_tangent(self, b_bar: np.ndarray) -> None:
+    def set_tangent(self, b_bar: np.ndarray) -> None:
+        """Linearise √b̂ from above at b̂ = ``b_bar`` (shape (N,)): α = 1/(2√b̄), β = √b̄/2 (viscous rows only)."""
         assert self.alpha is not None and self.beta is not None
         floor = 1e-8 * max(1.0, float(np.max(b_bar, initial=0.0)))
         root = np.sqrt(np.maximum(b_bar, floor))
@@ -657,7 +658,7 @@ class SocpModel:
         out = out0
         best_b, best_T = b_bar, np.inf
         for _ in range(ccp_max_iter):
-            self._set_tangent(problem.b_hat(b_bar))
+            self.set_tangent(problem.b_hat(b_bar))
             failed = ""
             for lowered in range(5 if not history else 1):
                 try:
@@ -677,7 +678,7 @@ class SocpModel:
                     b_bar = b_bar / 4.0
                     notes.append("first friction tangents infeasible; linearisation point ÷4")
                     log.info(notes[-1])
-                    self._set_tangent(problem.b_hat(b_bar))
+                    self.set_tangent(problem.b_hat(b_bar))
             if failed:
                 notes.append(failed)
                 log.warning(failed)

@@ -72,7 +72,8 @@ def smooth(result: Result, method: str = "improved-bezier", **options: object) -
         ``"none"``, ``"bezier"`` or ``"improved-bezier"`` (see :func:`available_smoothers`).
     **options
         Fields of :class:`~cvxtopp.smoothing.bezier.BezierOptions` (``mse_tolerance``, ``min_points``,
-        ``violation_tol``, ``rule``, ``local_resolve``, ``jump_target``, ``jump_accept``, ``window_penalty_max``).
+        ``violation_tol``, ``rule``, ``local_resolve``, ``jump_target``, ``jump_accept``, ``window_penalty_max``,
+        ``weight_rule``).
 
     Returns
     -------

@@ -29,7 +29,7 @@ plane, by a quadratic Bezier curve p0 → p1 → p2:
    quadratic moves towards p1 — towards the profile, and up in ṡ at every s — exactly when p1's weight w
    exceeds 1; w = K ≤ 1 would move it towards the chord p0–p2, lower and slower than the plain curve on the
    same window. So by default K divides the basis function of p1, w = 1/K ∈ [1, √2] (``weight_rule="1/K"``),
-   the one placement that has every property the seed states; ``weight_rule="K"`` is the literal w = K,
+   the simplest placement with every property the seed states; ``weight_rule="K"`` is the literal w = K,
    kept for comparison. K = 1 (one side flat) gives the plain curve either way. x(t) is monotone when
    p0.x < p1.x < p2.x.
 5. **Resampling.** For each grid node s_k strictly inside the window, x(t) = s_k is solved for t (one root
@@ -46,7 +46,8 @@ b. the window shrunk (each side's point count halved, lines refitted) with a. ag
    ≥ ``min_points`` points;
 c. (``local_resolve``; also tried when the best curve still leaves a torque jump above
    ``jump_accept``, and then kept only if smoother) the window re-solved by the smooth-SOCP with torque-jump bound
-   δ ∈ {0.09, 0.2, 0.5} on the window (viscous friction: convex–concave iterations), with b and the
+   δ = 0.9, 2, 5 × ``jump_accept`` (0.09, 0.2, 0.5) on the window (viscous friction: convex–concave
+   iterations), with b and the
    neighbouring s̈ fixed at both ends, for the window grown
    ×1, ×2, ×4 about its centre and last from the previous window's start to the path end (a window never
    starts inside an earlier one; it takes that one in). This is needed at notches (min-to-max switches):
@@ -120,7 +121,22 @@ def slope_weight(k1: float, k2: float) -> float:
 
 
 def p1_weight(k1: float, k2: float, rule: str = "1/K") -> float:
-    """The weight of p1 in ``"improved-bezier"``: 1/K (``rule="1/K"``) or K (``rule="K"``), K from eq. 22."""
+    """The weight of p1 in ``"improved-bezier"`` (module docstring, step 4).
+
+    Parameters
+    ----------
+    k1, k2 : float
+        Slopes dṡ/ds of the left and right side lines [1/s].
+    rule : {"1/K", "K"}
+        ``"1/K"``: weight 1/K ∈ [1, √2] (default); ``"K"``: eq. 22 read literally, weight K ∈ [1/√2, 1].
+
+    Returns
+    -------
+    float
+        The weight (dimensionless).
+    """
+    if rule not in WEIGHT_RULES:
+        raise InvalidInputError("weight_rule", rule, f"valid: {', '.join(WEIGHT_RULES)}")
     k = slope_weight(k1, k2)
     return 1.0 / k if rule == "1/K" else k
 
@@ -343,7 +359,8 @@ class BezierOptions:
         (curve or local re-solve) that costs more is not used.
     local_resolve : bool
         Allow repair c (re-solve a window that no Bezier candidate could make admissible by the smooth-SOCP
-        on that window); without it such a window keeps the original profile.
+        on that window) and step 6 (kinks); without it such a window keeps the original profile and step 6
+        is skipped.
     """
 
     mse_tolerance: float = 2e-3
@@ -369,25 +386,26 @@ class BezierOptions:
 
 @dataclass(frozen=True)
 class Window:
-    """One smoothed (or kept) switch.
+    """One smoothed (or kept) switch, or one span re-solved in step 6 (``switch.kind == "kink"``).
 
     Attributes
     ----------
     switch : Switch
     nodes : tuple of int
-        (i0, i2): grid nodes of p0 and p2; the profile changed strictly between them.
-    left, right : SideFit
-        The side lines.
+        (i0, i2): grid nodes of p0 and p2 (or the re-solved span's ends); the profile changed strictly between them.
+    left, right : SideFit or None
+        The side lines (None for a step-6 span, or where a side had fewer than 2 points).
     curve : RationalQuadraticBezier or None
-        The curve used; None when the original profile was kept.
+        The curve used; None when the original profile was kept or the window was re-solved.
     repair : str
-        ``""`` when the first candidate passed, else what was done.
+        ``""`` when the first candidate passed (and for step-6 spans, whose notes say what was done), else what
+        was done.
     violation : float
         Worst normalised limit excess on the window after smoothing.
     jump : float
         Largest torque jump on the window after smoothing (nan when kept).
     resolved : ndarray or None
-        b on nodes i0…i2 when the window was re-solved locally (repair c), else None.
+        b on nodes i0…i2 when the window was re-solved locally (repair c, step 6), else None.
     """
 
     switch: Switch
@@ -540,7 +558,8 @@ def smooth_profile(
     profile : Profile
         The smoothed profile (the input itself when no switch was found).
     windows : tuple of Window
-        One per switch, in order of s.
+        In order of s: one per switch that is not inside a later re-solved window, plus the spans re-solved in
+        step 6.
     notes : tuple of str
         What was done where it was not the plain construction (repairs, kept windows, no switch).
     """
@@ -585,16 +604,19 @@ def smooth_profile(
         if window.repair:
             notes.append(f"{name}: {where}: {window.repair}")
             log.info(notes[-1])
-    counts = {
-        "smoothed by the curve": sum(1 for w in windows if w.curve is not None),
-        "re-solved locally": sum(1 for w in windows if w.resolved is not None),
-        "inside a re-solved window": len(switches) - len(windows),
-        "kept as they were": sum(1 for w in windows if w.curve is None and w.resolved is None),
-    }
-    summary = f"{name}: {len(switches)} switch(es) found: " + ", ".join(f"{v} {k}" for k, v in counts.items() if v)
     if opts.local_resolve:
         b, windows, kink_notes = _smooth_kinks(problem, gain, b, windows, opts, name)
         notes += kink_notes
+    own = [w for w in windows if w.switch.kind != "kink"]
+    counts = {
+        "smoothed by the curve": sum(1 for w in own if w.curve is not None),
+        "re-solved locally": sum(1 for w in own if w.resolved is not None),
+        "inside a re-solved window": len(switches) - len(own),
+        "kept as they were": sum(1 for w in own if w.curve is None and w.resolved is None),
+    }
+    summary = f"{name}: {len(switches)} switch(es) found: " + ", ".join(f"{v} {k}" for k, v in counts.items() if v)
+    if len(windows) > len(own):
+        summary += f"; {len(windows) - len(own)} span(s) re-solved for jumps left after the switches (step 6)"
     return Profile.from_b(s, b), tuple(windows), (summary, *notes)
 
 
@@ -712,13 +734,11 @@ def _resolved_window(
         if absorbed:  # never start inside an earlier window: take it in whole
             i0 = min(i0, *(w.nodes[0] for w in absorbed))
         allowed = max(opts.violation_tol, _window_violation(problem, b, i0, i2))
-        for delta in LOCAL_JUMPS:
-            trial = _local_resolve(problem, b, i0, i2, delta)
+        for delta in _local_jumps(opts):
+            trial = _local_resolve(problem, b, i0, i2, delta, allowed)
             if trial is None:
                 continue
             viol = _window_violation(problem, trial, i0, i2)
-            if viol > allowed:
-                continue
             loss = profile_duration(s[i0 : i2 + 1], trial[i0 : i2 + 1]) - profile_duration(
                 s[i0 : i2 + 1], b[i0 : i2 + 1]
             )
@@ -758,17 +778,20 @@ def _smooth_kinks(
     maximum- or minimum-acceleration arc, which a curve from below cannot rejoin, so no Bezier window applies;
     the only admissible change runs from just before the kink to where the profile next leaves that arc — the
     next smoothed window after it, else the path end. That span (taking in every window it overlaps) is
-    re-solved by the smooth-SOCP (:func:`_local_resolve`) with the bounds of :data:`LOCAL_JUMPS` below the
+    re-solved by the smooth-SOCP (:func:`_local_resolve`) with the bounds of :func:`_local_jumps` below the
     node's jump, starting ``KINK_LEAD`` × N nodes before it (then ×4); the first admissible trial (limits, time
-    budget, and a smaller largest jump on the span) is kept. At most ``KINK_PASSES`` nodes are treated.
+    budget, and a smaller largest jump on the span) is kept. Nodes are taken largest jump first; one that no
+    trial helps is noted and passed over. At most ``KINK_PASSES`` nodes are tried.
     """
     s = problem.s
     N = s.shape[0] - 1
     budget = opts.window_penalty_max * profile_duration(s, b)
     done: list[Window] = []
     notes: list[str] = []
+    skipped: set[int] = set()
     for _ in range(KINK_PASSES):
         jumps = _node_jumps(gain, s, b)
+        jumps[list(skipped)] = 0.0
         k = int(np.argmax(jumps))
         if jumps[k] <= opts.jump_accept:
             break
@@ -787,27 +810,31 @@ def _smooth_kinks(
                     break
             if found is not None:
                 break
-        sw = Switch(k, k, float(s[k]), 0.0, 0.0, float(jumps[k]), float("nan"), "kink")
+        what = _why([*windows, *done], k)
         if found is None:
             notes.append(
-                f"{name}: torque jump {jumps[k]:.3g} left at s={s[k]:.4g} ({_why(windows, k)}): no local re-solve "
-                "met the limits and the time budget; left as it was"
+                f"{name}: torque jump {jumps[k]:.3g} left at s={s[k]:.4g} ({what}): no local re-solve met the limits"
+                " and the time budget; left as it was"
             )
             log.info(notes[-1])
-            break
+            skipped.add(k)
+            continue
         i0, i2, delta, trial, viol = found
+        a = np.diff(b) / (2.0 * np.diff(s))
+        da = float(abs(a[k] - a[k - 1]))
+        sw = Switch(k, k, float(s[k]), float(a[k - 1]), float(a[k]), da, da / max(float(np.ptp(a)), 1e-300), "kink")
         jump = _window_jump(gain, s, trial, i0, i2)
         done.append(Window(sw, (i0, i2), None, None, None, "", viol, jump, trial[i0 : i2 + 1].copy()))
         notes.append(
-            f"{name}: torque jump {jumps[k]:.3g} left at s={s[k]:.4g} ({_why(windows, k)}): nodes {i0}-{i2} "
-            f"re-solved locally by smooth-SOCP with δ={delta:g}, largest jump there now {jump:.3g}"
+            f"{name}: torque jump {jumps[k]:.3g} left at s={s[k]:.4g} ({what}): nodes {i0}-{i2} re-solved locally"
+            f" by smooth-SOCP with δ={delta:g}, largest jump there now {jump:.3g}"
         )
         log.info(notes[-1])
         b = trial
     kept = []
     for w in windows:
         if any(d.nodes[0] <= w.nodes[0] and w.nodes[1] <= d.nodes[1] for d in done):
-            notes.append(f"{name}: the window of the switch at s={w.switch.s:.4g} was taken into a kink's span")
+            notes.append(f"{name}: the window of the switch at s={w.switch.s:.4g} was taken into a later re-solve")
         else:
             kept.append(w)
     return b, sorted([*kept, *done], key=lambda w: w.nodes[0]), notes
@@ -820,6 +847,11 @@ def _why(windows: Sequence[Window], k: int) -> str:
     return "no switch: a kink of s̈"
 
 
+def _local_jumps(opts: BezierOptions) -> tuple[float, ...]:
+    """Torque-jump bounds δ tried, in order, by the local re-solves (repair c, step 6) [τmax]."""
+    return tuple(f * opts.jump_accept for f in LOCAL_JUMP_FACTORS)
+
+
 def _kink_trial(
     problem: Problem,
     gain: np.ndarray,
@@ -830,13 +862,13 @@ def _kink_trial(
     opts: BezierOptions,
     budget: float,
 ) -> tuple[int, int, float, np.ndarray, float] | None:
-    """The first admissible local re-solve of nodes i0…i2 over :data:`LOCAL_JUMPS` (see :func:`_smooth_kinks`)."""
+    """The first admissible local re-solve of nodes i0…i2 over :func:`_local_jumps` (see :func:`_smooth_kinks`)."""
     s = problem.s
     worst = float(jumps[max(i0, 1) : i2 + 1].max(initial=0.0))
     allowed = max(opts.violation_tol, _window_violation(problem, b, i0, i2))
-    for delta in (d for d in LOCAL_JUMPS if d < worst):
-        trial = _local_resolve(problem, b, i0, i2, delta)
-        if trial is None or _window_violation(problem, trial, i0, i2) > allowed:
+    for delta in (d for d in _local_jumps(opts) if d < worst):
+        trial = _local_resolve(problem, b, i0, i2, delta, allowed)
+        if trial is None:
             continue
         loss = profile_duration(s[i0 : i2 + 1], trial[i0 : i2 + 1]) - profile_duration(s[i0 : i2 + 1], b[i0 : i2 + 1])
         if loss > budget or _window_jump(gain, s, trial, i0, i2) >= worst:
@@ -852,8 +884,8 @@ def _refit(s: np.ndarray, sd: np.ndarray, n: int, start: int, step: int) -> Side
     return fit
 
 
-#: Torque-jump bounds δ tried, in order, by the local re-solve repair (fractions of τmax).
-LOCAL_JUMPS = (0.09, 0.2, 0.5)
+#: Torque-jump bounds δ tried, in order, by the local re-solves, as multiples of ``jump_accept``.
+LOCAL_JUMP_FACTORS = (0.9, 2.0, 5.0)
 #: Growth factors of the window (about its centre) tried by the local re-solve repair.
 LOCAL_GROWTH = (1.0, 2.0, 4.0)
 #: A kink's re-solved span starts this fraction of N nodes before it (then 4x as many), step 6.
@@ -864,8 +896,12 @@ KINK_PASSES = 4
 LOCAL_CCP_ITERATIONS = 8
 
 
-def _local_resolve(problem: Problem, b: np.ndarray, i0: int, i2: int, delta: float) -> np.ndarray | None:
-    """b with nodes i0+1…i2−1 re-solved by the smooth-SOCP on the window (repair c), or None if infeasible.
+def _local_resolve(
+    problem: Problem, b: np.ndarray, i0: int, i2: int, delta: float, allowed: float
+) -> np.ndarray | None:
+    """b with nodes i0+1…i2−1 re-solved by the smooth-SOCP on the window, or None if no admissible solution.
+
+    Admissible: the worst normalised excess of the window's rows (:func:`_window_violation`) is ≤ ``allowed``.
 
     The sub-problem spans nodes i0−1…i2+1 (clipped to the grid); b is fixed at i0−1, i0, i2, i2+1, so s̈ outside
     the window and on its first/last interval's neighbours is unchanged, and the jump rows of
@@ -873,7 +909,7 @@ def _local_resolve(problem: Problem, b: np.ndarray, i0: int, i2: int, delta: flo
     i0…i2, the two junctions included. It minimises the window's duration. With viscous friction the √b̂ rows
     are linearised from above at the current window (convex–concave iterations, as the SOCP does; each iterate
     is feasible for the exact rows), at most :data:`LOCAL_CCP_ITERATIONS` times, stopping when the window's
-    time changes by less than 1e-9 relative.
+    time changes by less than 1e-9 relative; the fastest admissible iterate is returned.
     """
     import cvxpy as cp
 
@@ -904,9 +940,10 @@ def _local_resolve(problem: Problem, b: np.ndarray, i0: int, i2: int, delta: flo
         cons.append(model.b[i2 - lo] == b[i2])
     local = cp.Problem(model.cvx.objective, cons)
     b_bar, best, best_t = b[lo : hi + 1], None, np.inf
-    for _ in range(LOCAL_CCP_ITERATIONS if model.alpha is not None else 1):
+    rounds = LOCAL_CCP_ITERATIONS if model.alpha is not None else 1
+    for _ in range(rounds):
         if model.alpha is not None:
-            model._set_tangent(sub.b_hat(b_bar))
+            model.set_tangent(sub.b_hat(b_bar))
         try:
             with warnings.catch_warnings():  # an inaccurate solve is judged by the window check, not trusted
                 warnings.simplefilter("ignore")
@@ -919,9 +956,11 @@ def _local_resolve(problem: Problem, b: np.ndarray, i0: int, i2: int, delta: flo
         t = profile_duration(sub.s, b_bar)
         if t >= best_t * (1.0 - 1e-9):
             break
-        best, best_t = b_bar, t
-    if best is None:
-        return None
-    out = b.copy()
-    out[i0 + 1 : i2] = best[i0 + 1 - lo : i2 - lo]
-    return out
+        trial = b.copy()
+        trial[i0 + 1 : i2] = b_bar[i0 + 1 - lo : i2 - lo]
+        if _window_violation(problem, trial, i0, i2) <= allowed:
+            best, best_t = trial, t
+    else:
+        if rounds > 1:
+            log.info("local re-solve of nodes %d-%d: %d friction iterations without settling", i0, i2, rounds)
+    return best

@@ -103,8 +103,10 @@ class Switch:
         Largest |Δa_k| in the cluster [path units/s²].
     relative : float
         ``jump`` divided by the profile's s̈ range (dimensionless).
-    kind : {"max-to-min", "min-to-max", "spike"}
+    kind : {"max-to-min", "min-to-max", "spike", "kink"}
         Whether s̈ falls (a peak of ṡ) or rises (a notch of ṡ) across the switch, or both within it.
+        ``detect_switches`` never returns ``"kink"``: the smoothers use it for a node whose torque jump was
+        still above their bar after the switches (:mod:`.bezier`, step 6).
     """
 
     first: int
