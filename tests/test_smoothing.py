@@ -390,11 +390,11 @@ def test_random_paths_small(two_link, arm6, robot_name: str, seed: int, method: 
 
 @pytest.mark.slow
 def test_random_paths_sweep(two_link, arm6) -> None:
-    """24 random paths: two-link and arm6, socp and toppra-lp bases, N = 500 (run with -m slow)."""
+    """20 random paths (10 per robot: two-link and arm6), socp and toppra-lp bases, N = 500 (run with -m slow)."""
     worst_pen, worst_jump = 0.0, 0.0
     for robot in (two_link, arm6):
         for method in ("socp", "toppra-lp"):
-            for seed in range(10, 16):
+            for seed in range(10, 20):
                 pen, jump = _check_random(robot, seed, method, N=500)
                 worst_pen, worst_jump = max(worst_pen, pen), max(worst_jump, jump)
     assert worst_pen <= tol.SMOOTH_PENALTY_MAX
