@@ -239,6 +239,17 @@ def _cvxpy_optimum(problem: ct.Problem) -> np.ndarray:
     return b
 
 
+def _assert_certified_optimum(direct: DirectClarabelSocp, problem: ct.Problem, b: np.ndarray) -> None:
+    """The pruned direct solve passes its certificate and has the duration of the reference optimum ``b``."""
+    out = direct.solve()
+    assert out.raw_status == "Solved" and not any("relaxation" in a for a in direct.attempts)
+    assert direct._within_intervals(direct.b.value)
+    T = ct.Profile.from_b(problem.s, b).duration
+    assert ct.Profile.from_b(problem.s, np.maximum(direct.b.value, 0.0)).duration == pytest.approx(
+        T, rel=tol.FAST_PATH_DURATION_REL
+    )
+
+
 @pytest.mark.skipif(not stage_exact.HAVE_NUMBA, reason="exact pruning needs the numba kernels")
 @pytest.mark.parametrize("name", ["arm6_torque", "arm6_vel_midpoint"])
 def test_exact_pruning_is_a_certified_relaxation(request, name: str) -> None:
@@ -253,13 +264,27 @@ def test_exact_pruning_is_a_certified_relaxation(request, name: str) -> None:
     values = problem.rows.value(np.diff(b) / (2.0 * problem.delta), problem.b_hat(b))
     assert np.all(values[direct._relaxed_hi] <= problem.rows.hi[direct._relaxed_hi] + tol.GRID_VIOLATION)
     assert np.all(values[direct._relaxed_lo] >= problem.rows.lo[direct._relaxed_lo] - tol.GRID_VIOLATION)
-    out = direct.solve()
-    assert out.raw_status == "Solved" and not any("relaxation" in a for a in direct.attempts)
-    assert direct._within_intervals(direct.b.value)
-    T = ct.Profile.from_b(problem.s, b).duration
-    assert ct.Profile.from_b(problem.s, np.maximum(direct.b.value, 0.0)).duration == pytest.approx(
-        T, rel=tol.FAST_PATH_DURATION_REL
-    )
+    _assert_certified_optimum(direct, problem, b)
+
+
+@pytest.mark.skipif(not stage_exact.HAVE_NUMBA, reason="exact pruning needs the numba kernels")
+def test_caps_far_above_the_feasible_intervals_are_a_certified_relaxation() -> None:
+    """Velocity caps that K ∩ L keeps b far below (near the path ends) are dropped; same optimum, certified."""
+    import cvxtopp.formulations.socp as socp
+
+    problem = ct.Problem(ct.Robot.arm6(), ct.JointPath.random_waypoints(6, seed=2), 2000)
+    direct = DirectClarabelSocp(problem)
+    caps = direct._relaxed_caps
+    assert direct.intervals is not None and caps.size > 0
+    assert np.all(direct.intervals[caps, 1] < socp.CAP_RELAX * problem.b_upper[caps])
+    full = DirectClarabelSocp(problem, exact_prune=False)  # every row and cap
+    assert full._relaxed_caps.size == 0 and full.solve().raw_status == "Solved"
+    b = full.b.value
+    assert np.all(b[caps] <= problem.b_upper[caps])
+    _assert_certified_optimum(direct, problem, b)
+    broken = direct.b.value.copy()
+    broken[caps[0]] = problem.b_upper[caps[0]] * 1.01  # a relaxed cap violated: no certificate
+    assert not direct._within_intervals(broken)
 
 
 @pytest.mark.skipif(not stage_exact.HAVE_NUMBA, reason="exact pruning needs the numba kernels")

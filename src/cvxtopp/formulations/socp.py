@@ -200,6 +200,14 @@ EXACT_PRUNE = True
 #: the pruned problem's optimum certifies the full one when it lies in the intervals X up to this, relative
 #: to max X (the interior-point solution meets its rows to tol_feas = 1e-7; the polish then makes it exact)
 RELAXATION_CHECK = 1e-7
+#: with the intervals X, a cap b_k ≤ b_upper_k is dropped when max X_k < CAP_RELAX·b_upper_k (certified like the
+#: dropped rows). Such caps lie near the path ends, where σ_k ~ Δ: their rhs b_upper_k/σ_k grows like N and
+#: pulled Clarabel's least-squares start to β ≈ b_upper/σ ≫ 1 there; its cone shift, set by the worst margin,
+#: rose from 3 to 18-26 at N = 10⁴ with velocity limits. Dropping them: 304 → 250 iterations on 12 such problems
+#: at N = 10⁴ (UR5/arm6, seeds 1-6; solve time −15 %), 167 → 168 at N = 1000, durations alike to 3e-8;
+#: dropping every cap above max X_k (ratio 1) saved as much at N = 10⁴ but cost 5 more at N = 1000.
+#: Torque-only problems are unchanged.
+CAP_RELAX = 0.1
 
 
 def feasible_intervals(problem: Problem) -> np.ndarray | None:
@@ -246,7 +254,8 @@ class DirectClarabelSocp:
     * a is eliminated, a_k = (b_{k+1} − b_k)/(2Δ_k);
     * rows that provably cannot bind are dropped: a row side whose extreme over a box containing the
       point's admissible set (:func:`point_bounds`) stays inside its bound by 1e-9 is no facet of that set;
-    * caps b_k ≤ b_upper_k are kept only where the maximum velocity curve does not already imply them;
+    * caps b_k ≤ b_upper_k are kept only where the maximum velocity curve does not already imply them, and
+      (with ``exact_prune``) only where max X_k ≥ :data:`CAP_RELAX`·b_upper_k;
     * with ``exact_prune`` (and numba), far more rows go, by a relaxation with a certificate. Every feasible
       b_k lies in X_k = K_k ∩ L_k, TOPP-RA's controllable and reachable sets (Pham & Pham 2018), computed
       exactly by :func:`feasible_intervals`. A row side that stays inside its bound by 1e-9 over stage k's
@@ -344,6 +353,11 @@ class DirectClarabelSocp:
             m += k.size
         cap = np.flatnonzero(np.isfinite(ub) & (ub <= implied * (1 + 1e-12)))
         cap = cap[(cap > 0) & (cap < N)]
+        self._relaxed_caps = np.zeros(0, dtype=int)
+        if X is not None:
+            # caps far above X_k cannot bind on the feasible set (see CAP_RELAX); _within_intervals certifies them
+            far = X[cap, 1] < CAP_RELAX * ub[cap]
+            self._relaxed_caps, cap = cap[far], cap[~far]
         rows_i.append(m + np.arange(cap.size))
         J.append(ib + cap)
         V.append(np.ones(cap.size))
@@ -483,6 +497,9 @@ class DirectClarabelSocp:
         value = rows.F * (np.diff(b) / (2.0 * problem.delta))[:, None] + rows.G * problem.b_hat(b)[:, None]
         excess_hi = (value - rows.hi)[self._relaxed_hi]
         excess_lo = (rows.lo - value)[self._relaxed_lo]
+        caps = self._relaxed_caps
+        if not np.all(b[caps] <= problem.b_upper[caps] + slack):
+            return False
         return bool(excess_hi.max(initial=0.0) <= RELAXATION_CHECK and excess_lo.max(initial=0.0) <= RELAXATION_CHECK)
 
 
