@@ -424,8 +424,9 @@ def _torque_gain(problem: Problem) -> np.ndarray:
     return (np.abs(problem.nodes.m) / problem.robot.torque_scale).max(axis=1)
 
 
-def _window_violation(problem: Problem, b: np.ndarray, i0: int, i2: int) -> float:
-    """Worst normalised excess of the rows at constraint points i0…i2−1 and of b ≤ b_upper at nodes i0…i2."""
+def _excess(problem: Problem, b: np.ndarray, i0: int, i2: int) -> tuple[np.ndarray, np.ndarray]:
+    """Normalised excess (≥ 0) of the rows at constraint points i0…i2−1, shape (i2−i0,), and of b ≤ b_upper at
+    nodes i0…i2, shape (i2−i0+1,)."""
     s = problem.s[i0 : i2 + 1]
     bw = b[i0 : i2 + 1]
     a = np.diff(bw) / (2.0 * np.diff(s))
@@ -434,12 +435,18 @@ def _window_violation(problem: Problem, b: np.ndarray, i0: int, i2: int) -> floa
     rows = problem.rows
     value = rows.F[i0:i2] * a[:, None] + rows.G[i0:i2] * b_hat[:, None] + rows.H[i0:i2] * np.sqrt(b_hat)[:, None]
     excess = np.maximum(value - rows.hi[i0:i2], rows.lo[i0:i2] - value)
-    worst = float(np.maximum(excess, 0.0).max(initial=0.0))
+    row_excess = np.maximum(excess, 0.0).max(axis=1, initial=0.0)
     cap = problem.b_upper[i0 : i2 + 1]
+    cap_excess = np.zeros(bw.shape[0])
     finite = np.isfinite(cap) & (cap > 0)
-    if finite.any():
-        worst = max(worst, float(np.maximum(np.sqrt(bw[finite] / cap[finite]) - 1.0, 0.0).max(initial=0.0)))
-    return worst
+    cap_excess[finite] = np.maximum(np.sqrt(bw[finite] / cap[finite]) - 1.0, 0.0)
+    return row_excess, cap_excess
+
+
+def _window_violation(problem: Problem, b: np.ndarray, i0: int, i2: int) -> float:
+    """Worst normalised excess of the rows at constraint points i0…i2−1 and of b ≤ b_upper at nodes i0…i2."""
+    row_excess, cap_excess = _excess(problem, b, i0, i2)
+    return float(max(row_excess.max(initial=0.0), cap_excess.max(initial=0.0)))
 
 
 def _window_jump(gain: np.ndarray, s: np.ndarray, b: np.ndarray, i0: int, i2: int) -> float:
@@ -515,6 +522,7 @@ def _best_window(
     ri = np.arange(right.nodes[0], right.nodes[1] + 1)
     ri = ri[s[ri] > x1]
     budget = opts.window_penalty_max * profile_duration(s, b)
+    rows_before, caps_before = _excess(problem, b, 0, s.shape[0] - 1)  # the input's own excess, once
     best: _Candidate | None = None
     best_key: tuple[float, float] | None = None
     for i0 in _spread(li, END_CANDIDATES):
@@ -522,7 +530,9 @@ def _best_window(
             i0_, i2_ = int(i0), int(i2)
             curve = RationalQuadraticBezier((s[i0_], sd[i0_]), p1, (s[i2_], sd[i2_]), weight)
             trial = _apply(s, b, curve, i0_, i2_)
-            allowed = max(opts.violation_tol, _window_violation(problem, b, i0_, i2_))
+            allowed = max(
+                opts.violation_tol, rows_before[i0_:i2_].max(initial=0.0), caps_before[i0_ : i2_ + 1].max(initial=0.0)
+            )
             viol = _window_violation(problem, trial, i0_, i2_)
             if viol > allowed:
                 continue
