@@ -449,12 +449,16 @@ def _window_violation(problem: Problem, b: np.ndarray, i0: int, i2: int) -> floa
     return float(max(row_excess.max(initial=0.0), cap_excess.max(initial=0.0)))
 
 
-def _window_jump(gain: np.ndarray, s: np.ndarray, b: np.ndarray, i0: int, i2: int) -> float:
-    """Largest torque jump gain_k·|a_k − a_{k−1}| over the interior nodes k of [i0, i2] (junctions included)."""
-    lo, hi = max(i0 - 1, 0), min(i2 + 1, s.shape[0] - 1)
+def _jumps_between(gain: np.ndarray, s: np.ndarray, b: np.ndarray, lo: int, hi: int) -> np.ndarray:
+    """Torque jump gain_k·|a_k − a_{k−1}| at the nodes k = lo+1…hi−1, shape (hi−lo−1,) [τmax]."""
     a = np.diff(b[lo : hi + 1]) / (2.0 * np.diff(s[lo : hi + 1]))
-    k = np.arange(lo + 1, hi)
-    return float((gain[k] * np.abs(np.diff(a))).max(initial=0.0))
+    return gain[lo + 1 : hi] * np.abs(np.diff(a))
+
+
+def _window_jump(gain: np.ndarray, s: np.ndarray, b: np.ndarray, i0: int, i2: int) -> float:
+    """Largest torque jump over the interior nodes k of [i0, i2] (junctions included)."""
+    lo, hi = max(i0 - 1, 0), min(i2 + 1, s.shape[0] - 1)
+    return float(_jumps_between(gain, s, b, lo, hi).max(initial=0.0))
 
 
 def _intersection(sw: Switch, left: SideFit, right: SideFit, s: np.ndarray) -> tuple[tuple[float, float], bool]:
@@ -537,9 +541,7 @@ def _best_window(
             if viol > allowed:
                 continue
             jump = _window_jump(gain, s, trial, i0_, i2_)
-            loss = profile_duration(s[i0_ : i2_ + 1], trial[i0_ : i2_ + 1]) - profile_duration(
-                s[i0_ : i2_ + 1], b[i0_ : i2_ + 1]
-            )
+            loss = _window_loss(s, b, trial, i0_, i2_)
             if loss > budget:
                 continue
             key = (max(round(jump, 3), opts.jump_target), loss)
@@ -743,38 +745,30 @@ def _resolved_window(
         absorbed = [w for w in previous if w.nodes[1] > i0]
         if absorbed:  # never start inside an earlier window: take it in whole
             i0 = min(i0, *(w.nodes[0] for w in absorbed))
-        allowed = max(opts.violation_tol, _window_violation(problem, b, i0, i2))
-        for delta in _local_jumps(opts):
-            trial = _local_resolve(problem, b, i0, i2, delta, allowed)
-            if trial is None:
-                continue
-            viol = _window_violation(problem, trial, i0, i2)
-            loss = profile_duration(s[i0 : i2 + 1], trial[i0 : i2 + 1]) - profile_duration(
-                s[i0 : i2 + 1], b[i0 : i2 + 1]
-            )
-            if loss > budget:
-                continue
-            return Window(
-                sw,
-                (i0, i2),
-                left,
-                right,
-                None,
-                f"{why}; nodes {i0}-{i2} ({how}"
-                + (f", taking in the window at s={absorbed[0].switch.s:.4g}" if absorbed else "")
-                + f") re-solved locally by smooth-SOCP with δ={delta:g}",
-                viol,
-                _window_jump(gain, s, trial, i0, i2),
-                trial[i0 : i2 + 1].copy(),
-            )
+        found = _local_trial(problem, gain, b, i0, i2, opts, budget)
+        if found is None:
+            continue
+        delta, trial, viol = found
+        return Window(
+            sw,
+            (i0, i2),
+            left,
+            right,
+            None,
+            f"{why}; nodes {i0}-{i2} ({how}"
+            + (f", taking in the window at s={absorbed[0].switch.s:.4g}" if absorbed else "")
+            + f") re-solved locally by smooth-SOCP with δ={delta:g}",
+            viol,
+            _window_jump(gain, s, trial, i0, i2),
+            trial[i0 : i2 + 1].copy(),
+        )
     return None
 
 
 def _node_jumps(gain: np.ndarray, s: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Torque jump gain_k·|a_k − a_{k−1}| at every grid node, shape (N+1,); 0 at the two path ends."""
-    a = np.diff(b) / (2.0 * np.diff(s))
     out = np.zeros(s.shape[0])
-    out[1:-1] = gain[1:-1] * np.abs(np.diff(a))
+    out[1:-1] = _jumps_between(gain, s, b, 0, s.shape[0] - 1)
     return out
 
 
@@ -806,7 +800,7 @@ def _smooth_kinks(
         if jumps[k] <= opts.jump_accept:
             break
         after = [w.nodes[1] for w in (*windows, *done) if w.nodes[0] > k]
-        ends = sorted({min(after)} if after else set()) + [N]
+        ends = ([min(after)] if after else []) + [N]
         lead = max(opts.min_points, int(round(KINK_LEAD * N)))
         found = None
         for i2 in dict.fromkeys(ends):
@@ -815,7 +809,9 @@ def _smooth_kinks(
                 for w in (*windows, *done):  # never cut through a window: take it in whole
                     if w.nodes[0] < i2 and w.nodes[1] > i0:
                         i0, i2 = min(i0, w.nodes[0]), max(i2, w.nodes[1])
-                found = _kink_trial(problem, gain, b, i0, i2, jumps, opts, budget)
+                worst = float(jumps[max(i0, 1) : i2 + 1].max(initial=0.0))
+                trial = _local_trial(problem, gain, b, i0, i2, opts, budget, below=worst)
+                found = None if trial is None else (i0, i2, *trial)
                 if found is not None:
                     break
             if found is not None:
@@ -862,28 +858,35 @@ def _local_jumps(opts: BezierOptions) -> tuple[float, ...]:
     return tuple(f * opts.jump_accept for f in LOCAL_JUMP_FACTORS)
 
 
-def _kink_trial(
+def _window_loss(s: np.ndarray, b: np.ndarray, trial: np.ndarray, i0: int, i2: int) -> float:
+    """Time ``trial`` loses against ``b`` on nodes i0…i2 [s]."""
+    return profile_duration(s[i0 : i2 + 1], trial[i0 : i2 + 1]) - profile_duration(s[i0 : i2 + 1], b[i0 : i2 + 1])
+
+
+def _local_trial(
     problem: Problem,
     gain: np.ndarray,
     b: np.ndarray,
     i0: int,
     i2: int,
-    jumps: np.ndarray,
     opts: BezierOptions,
     budget: float,
-) -> tuple[int, int, float, np.ndarray, float] | None:
-    """The first admissible local re-solve of nodes i0…i2 over :func:`_local_jumps` (see :func:`_smooth_kinks`)."""
-    s = problem.s
-    worst = float(jumps[max(i0, 1) : i2 + 1].max(initial=0.0))
+    below: float = math.inf,
+) -> tuple[float, np.ndarray, float] | None:
+    """The first admissible local re-solve of nodes i0…i2 over :func:`_local_jumps`: (δ, b, violation) or None.
+
+    Admissible: no worse than the input on the window's limits (or ``violation_tol``), at most ``budget`` [s]
+    slower there, and — with ``below`` (step 6: the largest jump on the span) — δ and the largest jump on the
+    span both under ``below``. Used by repair c and step 6.
+    """
     allowed = max(opts.violation_tol, _window_violation(problem, b, i0, i2))
-    for delta in (d for d in _local_jumps(opts) if d < worst):
+    for delta in (d for d in _local_jumps(opts) if d < below):
         trial = _local_resolve(problem, b, i0, i2, delta, allowed)
-        if trial is None:
+        if trial is None or _window_loss(problem.s, b, trial, i0, i2) > budget:
             continue
-        loss = profile_duration(s[i0 : i2 + 1], trial[i0 : i2 + 1]) - profile_duration(s[i0 : i2 + 1], b[i0 : i2 + 1])
-        if loss > budget or _window_jump(gain, s, trial, i0, i2) >= worst:
+        if _window_jump(gain, problem.s, trial, i0, i2) >= below:
             continue
-        return i0, i2, delta, trial, _window_violation(problem, trial, i0, i2)
+        return delta, trial, _window_violation(problem, trial, i0, i2)
     return None
 
 
