@@ -34,6 +34,7 @@ __all__ = [
     "plot_sdd",
     "plot_torques",
     "smoothing_figures",
+    "save_figure",
     "STYLE",
 ]
 
@@ -63,7 +64,7 @@ def _style(label: str) -> dict[str, object]:
     return {"color": colour, "linestyle": ls, "linewidth": lw}
 
 
-def _save(fig, path: str | Path) -> Path:  # noqa: ANN001
+def save_figure(fig, path: str | Path) -> Path:  # noqa: ANN001
     """Write the figure atomically (temporary file + rename) and close it."""
     import matplotlib.pyplot as plt
 
@@ -147,7 +148,7 @@ def plot_phase_plane(problem: Problem, curves: Mapping[str, Profile], path: str 
         ax.set_title(f"window s ∈ [{problem.s[a]:.3f}, {problem.s[b]:.3f}]", fontsize=9)
         if i == 0:
             ax.legend(loc="best", fontsize=8)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def _step(ax, prof: Profile, label: str) -> None:  # noqa: ANN001
@@ -178,7 +179,7 @@ def plot_sdd(problem: Problem, curves: Mapping[str, Profile], path: str | Path, 
     jx.set_xlabel("s [path units]")
     jx.set_ylabel("torque jump [τmax]")
     jx.legend(loc="best", fontsize=8)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_torques(
@@ -214,7 +215,7 @@ def plot_torques(
         ax.set_visible(False)
     axes[0].legend(loc="best", fontsize=8, title="dotted: limits", title_fontsize=8)
     fig.suptitle(title or "Joint torques before and after smoothing (seed Fig. 12; RNEA, 1 ms samples)")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def phase_plane_figure(results: Sequence[Result], path: str | Path, title: str = "") -> Path:

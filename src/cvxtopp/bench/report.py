@@ -33,7 +33,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pandas as pd
 
-from ..trajectory import atomic_write, atomic_write_text
+from ..trajectory import atomic_write_text
+from .figures import save_figure, smoothing_figures
 from .runner import COLUMNS, RESULTS_CSV, load_rows
 from .suites import Scenario, Suite, build_path, build_robot, builtin_suites
 
@@ -200,10 +201,6 @@ def maximum_velocity_curve(problem: Problem, iterations: int = 200) -> np.ndarra
     return np.where(done, top, lo_b)
 
 
-def _atomic_savefig(fig, path: Path) -> None:  # noqa: ANN001
-    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=120, bbox_inches="tight"), suffix=".png")
-
-
 def _fmt(value: object, spec: str = ".4g") -> str:
     if isinstance(value, (float, np.floating)):
         return "–" if not np.isfinite(value) else format(float(value), spec)
@@ -318,9 +315,7 @@ def _fig_phase_plane(problem: Problem, saved: _Saved, path: Path, title: str) ->
     ax.set_ylabel("path velocity ṡ [m/s]" if problem.path.name == "circle" else "path velocity ṡ [1/s]")
     ax.set_title(title)
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2, frameon=False)
-    _atomic_savefig(fig, path)
-    plt.close(fig)
-    return path.name
+    return save_figure(fig, path).name
 
 
 def _fig_sdd(problem: Problem, saved: _Saved, path: Path, title: str) -> str | None:
@@ -357,9 +352,7 @@ def _fig_sdd(problem: Problem, saved: _Saved, path: Path, title: str) -> str | N
     ax.set_xlim(s[0], s[-1])
     ax.set_title(title)
     ax.legend(loc="lower right")
-    _atomic_savefig(fig, path)
-    plt.close(fig)
-    return path.name
+    return save_figure(fig, path).name
 
 
 def _fig_torques(problem: Problem, saved: _Saved, path: Path, title: str, dt: float) -> str | None:
@@ -381,9 +374,7 @@ def _fig_torques(problem: Problem, saved: _Saved, path: Path, title: str, dt: fl
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     axes[-1, 0].set_xlabel("time t [s]")
     axes[0, 0].set_title(title)
-    _atomic_savefig(fig, path)
-    plt.close(fig)
-    return path.name
+    return save_figure(fig, path).name
 
 
 def _fig_times(repro: pd.DataFrame, path: Path, title: str) -> str | None:
@@ -408,9 +399,7 @@ def _fig_times(repro: pd.DataFrame, path: Path, title: str) -> str | None:
     ax.set_xlabel("curve")
     ax.set_title(title)
     ax.legend(loc="upper left")
-    _atomic_savefig(fig, path)
-    plt.close(fig)
-    return path.name
+    return save_figure(fig, path).name
 
 
 def _fig_runtime(runtime: pd.DataFrame, slopes: dict[str, float], path: Path, title: str) -> str | None:
@@ -435,9 +424,7 @@ def _fig_runtime(runtime: pd.DataFrame, slopes: dict[str, float], path: Path, ti
     ax.set_ylabel("runtime (coefficients + build + solve) [s]")
     ax.set_title(title)
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
-    _atomic_savefig(fig, path)
-    plt.close(fig)
-    return path.name
+    return save_figure(fig, path).name
 
 
 def _fig_gap(gaps: pd.DataFrame, path: Path, title: str) -> str | None:
@@ -468,9 +455,7 @@ def _fig_gap(gaps: pd.DataFrame, path: Path, title: str) -> str | None:
     ax.set_ylabel("gap T / T_socp − 1 [%]")
     ax.set_title(title)
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
-    _atomic_savefig(fig, path)
-    plt.close(fig)
-    return path.name
+    return save_figure(fig, path).name
 
 
 def _fig_tradeoff(trade: pd.DataFrame, path: Path, title: str) -> str | None:
@@ -507,28 +492,19 @@ def _fig_tradeoff(trade: pd.DataFrame, path: Path, title: str) -> str | None:
         ax.set_ylim(min(-0.05, 1.5 * values.min()), max(0.5, 1.8 * values.max()))
     ax.set_title(title)
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
-    _atomic_savefig(fig, path)
-    plt.close(fig)
-    return path.name
+    return save_figure(fig, path).name
 
 
 def _smoothing_figures(problem: Problem, saved: _Saved, folder: Path) -> list[str]:
-    """The smoothing figures from :mod:`cvxtopp.bench.figures` (seed Figs. 9–12), when available."""
-    try:
-        from . import figures  # owned by the smoothing work; optional here
-    except ImportError:
-        return []
+    """The smoothing figures from :mod:`cvxtopp.bench.figures` (seed Figs. 9–12), when the profiles were saved."""
     original = saved.profile("toppra-lp|none|CLARABEL")
     bez = saved.profile("toppra-lp|bezier|CLARABEL")
     imp = saved.profile("toppra-lp|improved-bezier|CLARABEL")
     if original is None or bez is None or imp is None:
         return []
     names: list[str] = []
-    fn = getattr(figures, "smoothing_figures", None)
-    if fn is None:
-        return []
     try:
-        written = fn(problem, original, bez, imp, folder)
+        written = smoothing_figures(problem, original, bez, imp, folder)
     except Exception as exc:  # noqa: BLE001 - a figure must not stop the report
         log.warning("smoothing figures failed: %s", exc)
         return []
