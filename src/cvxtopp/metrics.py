@@ -29,6 +29,7 @@ __all__ = [
     "torque_jump",
     "torque_rate",
     "grid_violation",
+    "velocity_excess",
     "continuous_violation",
     "gap",
     "evaluate",
@@ -54,17 +55,18 @@ def torque_rate(problem: Problem, trajectory: Trajectory) -> float:
     return float(rate.max(initial=0.0))
 
 
-def _velocity_excess(b: np.ndarray, b_upper: np.ndarray) -> float:
+def velocity_excess(b: np.ndarray, b_upper: np.ndarray) -> np.ndarray:
+    """Normalised excess (√(b/b_upper) − 1)₊ at every grid point, 0 where the cap is infinite; shape of ``b``."""
+    out = np.zeros(np.shape(b))
     finite = np.isfinite(b_upper) & (b_upper > 0)
-    if not finite.any():
-        return 0.0
-    return float(np.maximum(np.sqrt(b[finite] / b_upper[finite]) - 1.0, 0.0).max(initial=0.0))
+    out[finite] = np.maximum(np.sqrt(b[finite] / b_upper[finite]) - 1.0, 0.0)
+    return out
 
 
 def grid_violation(problem: Problem, profile: Profile) -> float:
     """Max normalised limit excess at the constraint points (rows) and grid points (velocity)."""
     rows = problem.rows.violation(profile.a, problem.b_hat(profile.b))
-    return max(float(rows.max(initial=0.0)), _velocity_excess(profile.b, problem.b_upper))
+    return max(float(rows.max(initial=0.0)), float(velocity_excess(profile.b, problem.b_upper).max(initial=0.0)))
 
 
 def continuous_violation(problem: Problem, trajectory: Trajectory) -> float:

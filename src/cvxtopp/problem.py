@@ -69,16 +69,19 @@ class ConstraintRows:
         """True when any row carries a √b̂ (viscous friction) term."""
         return bool(np.any(self.H != 0.0))
 
-    def value(self, a: np.ndarray, b_hat: np.ndarray) -> np.ndarray:
-        """Row values F·a + G·b̂ + H·√b̂ for a, b̂ of shape (N,), shape (N, r)."""
+    def value(self, a: np.ndarray, b_hat: np.ndarray, at: slice = slice(None)) -> np.ndarray:
+        """Row values F·a + G·b̂ + H·√b̂ at the constraint points ``at`` (all by default).
+
+        a, b̂ have one entry per selected point, shape (M,); the result has shape (M, r). b̂ < 0 counts as 0.
+        """
         a = np.asarray(a)[:, None]
         b_hat = np.maximum(np.asarray(b_hat), 0.0)[:, None]
-        return self.F * a + self.G * b_hat + self.H * np.sqrt(b_hat)
+        return self.F[at] * a + self.G[at] * b_hat + self.H[at] * np.sqrt(b_hat)
 
-    def violation(self, a: np.ndarray, b_hat: np.ndarray) -> np.ndarray:
-        """Normalised violation max(v − hi, lo − v, 0), shape (N, r)."""
-        v = self.value(a, b_hat)
-        return np.maximum(np.maximum(v - self.hi, self.lo - v), 0.0)
+    def violation(self, a: np.ndarray, b_hat: np.ndarray, at: slice = slice(None)) -> np.ndarray:
+        """Normalised violation max(v − hi, lo − v, 0) at the constraint points ``at``, shape (M, r)."""
+        v = self.value(a, b_hat, at)
+        return np.maximum(np.maximum(v - self.hi[at], self.lo[at] - v), 0.0)
 
 
 @dataclass(frozen=True, eq=False)

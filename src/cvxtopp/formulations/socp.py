@@ -210,19 +210,27 @@ RELAXATION_CHECK = 1e-7
 CAP_RELAX = 0.1
 
 
-def feasible_intervals(problem: Problem) -> np.ndarray | None:
+def _can_prune(problem: Problem) -> bool:
+    """Exact pruning applies: it is switched on, numba's kernels are there and the rows are linear."""
+    from . import stage_exact
+
+    return EXACT_PRUNE and stage_exact.HAVE_NUMBA and not problem.rows.has_sqrt
+
+
+def feasible_intervals(problem: Problem, data: StageData | None = None) -> np.ndarray | None:
     """Intervals [lo_k, hi_k] (N+1, 2) that hold every feasible b_k of the whole problem, or None.
 
     They are K_k ∩ L_k, TOPP-RA's controllable and reachable sets (Pham & Pham 2018), computed exactly by
     the 2-variable stage LPs of :mod:`.stage_exact` (numba kernels, ≈ 5 ms at N = 10⁴), and widened by
     :data:`PRUNE_MARGIN` relative. None when numba is missing, the rows have √b̂ terms, or a set is empty
-    (the solver then reports the infeasibility as usual).
+    (the solver then reports the infeasibility as usual). ``data`` is ``StageData.linear(problem)`` when the
+    caller has it already.
     """
     from . import stage_exact
 
-    if not (EXACT_PRUNE and stage_exact.HAVE_NUMBA) or problem.rows.has_sqrt:
+    if not _can_prune(problem):
         return None
-    solver = stage_exact.ExactStageSolver(StageData.linear(problem), {})
+    solver = stage_exact.ExactStageSolver(data if data is not None else StageData.linear(problem), {})
     K, bad, _ = solver.controllable_sets(problem.b_end)
     if bad >= 0:
         return None
@@ -311,9 +319,10 @@ class DirectClarabelSocp:
         self.rows_box = int(keep_hi.sum() + keep_lo.sum())
         # exact pruning (a relaxation with a certificate, see the class docstring): drop the row sides that stay
         # inside their bounds over stage k's polygon (its rows, b_k ∈ X_k, b_{k+1} ∈ X_{k+1})
-        X = feasible_intervals(problem) if exact_prune else None
+        data = StageData.linear(problem) if exact_prune and _can_prune(problem) else None
+        X = feasible_intervals(problem, data) if data is not None else None
         if X is not None:
-            w_min, w_max, bad = stage_exact_row_ranges(StageData.linear(problem), X)
+            w_min, w_max, bad = stage_exact_row_ranges(data, X)
             if bad < 0:
                 self._relaxed_hi = keep_hi & (w_max <= rows.hi - PRUNE_MARGIN)
                 self._relaxed_lo = keep_lo & (w_min >= rows.lo + PRUNE_MARGIN)
@@ -494,7 +503,7 @@ class DirectClarabelSocp:
         slack = RELAXATION_CHECK * max(1.0, float(X[:, 1].max(initial=0.0)))
         if not (np.all(b >= X[:, 0] - slack) and np.all(b <= X[:, 1] + slack)):
             return False
-        value = rows.F * (np.diff(b) / (2.0 * problem.delta))[:, None] + rows.G * problem.b_hat(b)[:, None]
+        value = rows.value(np.diff(b) / (2.0 * problem.delta), problem.b_hat(b))
         excess_hi = (value - rows.hi)[self._relaxed_hi]
         excess_lo = (rows.lo - value)[self._relaxed_lo]
         caps = self._relaxed_caps

@@ -81,6 +81,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InvalidInputError
+from ..metrics import velocity_excess
 from ..problem import Problem
 from ..result import Profile, profile_duration
 from .switches import Switch, SwitchRule, detect_switches
@@ -427,20 +428,10 @@ def _torque_gain(problem: Problem) -> np.ndarray:
 def _excess(problem: Problem, b: np.ndarray, i0: int, i2: int) -> tuple[np.ndarray, np.ndarray]:
     """Normalised excess (≥ 0) of the rows at constraint points i0…i2−1, shape (i2−i0,), and of b ≤ b_upper at
     nodes i0…i2, shape (i2−i0+1,)."""
-    s = problem.s[i0 : i2 + 1]
     bw = b[i0 : i2 + 1]
-    a = np.diff(bw) / (2.0 * np.diff(s))
-    w0, w1 = problem.weights
-    b_hat = w0 * bw[:-1] + w1 * bw[1:]
-    rows = problem.rows
-    value = rows.F[i0:i2] * a[:, None] + rows.G[i0:i2] * b_hat[:, None] + rows.H[i0:i2] * np.sqrt(b_hat)[:, None]
-    excess = np.maximum(value - rows.hi[i0:i2], rows.lo[i0:i2] - value)
-    row_excess = np.maximum(excess, 0.0).max(axis=1, initial=0.0)
-    cap = problem.b_upper[i0 : i2 + 1]
-    cap_excess = np.zeros(bw.shape[0])
-    finite = np.isfinite(cap) & (cap > 0)
-    cap_excess[finite] = np.maximum(np.sqrt(bw[finite] / cap[finite]) - 1.0, 0.0)
-    return row_excess, cap_excess
+    a = np.diff(bw) / (2.0 * np.diff(problem.s[i0 : i2 + 1]))
+    row_excess = problem.rows.violation(a, problem.b_hat(bw), slice(i0, i2)).max(axis=1, initial=0.0)
+    return row_excess, velocity_excess(bw, problem.b_upper[i0 : i2 + 1])
 
 
 def _window_violation(problem: Problem, b: np.ndarray, i0: int, i2: int) -> float:
