@@ -104,10 +104,12 @@ DIRECT_SETTINGS: dict[str, object] = {
     "static_regularization_enable": False,
 }
 #: the direct SOCP's objective at δ = 1 (Σ 2Δ_k ρ_k, the duration of b = σ, is scaled to this). Its duals
-#: (interval cones, limit rows) are then ~10/N each rather than 1/N, closer to Clarabel's unit starting point:
-#: 10 % fewer iterations than 1 on 76 problems (UR5, N = 1000: 13 → 12; N = 10⁴: 17 → 16), durations alike
-#: to 4e-8 (30 saves no more and moves them by 1e-7)
-OBJECTIVE_SCALE = 10.0
+#: (interval cones, limit rows) are then ~30/N each rather than 1/N, closer to Clarabel's unit starting point.
+#: Iterations on 60 problems (UR5 and arm6, ± velocity limits, both schemes, seeds 1-6, N = 1000 and, for 18
+#: of them, 10⁴): scale 1 → 10: −10 %; 10 → 30: 849 → 820 (N = 10⁴: 213 → 206; 27 fewer, 3 more by one);
+#: 60: 812 but 5 more; 100: 827. Durations alike to 3e-8. (Clarabel's path is invariant to column scaling:
+#: scaling β, ε or δ changes no iteration count; row scalings of the cones only made it worse.)
+OBJECTIVE_SCALE = 30.0
 #: the second attempt when the first does not end "Solved": Clarabel's defaults with tol_feas 1e-7.
 FALLBACK_SETTINGS: dict[str, object] = {"tol_feas": 1e-7}
 #: the third: shorter steps (measured at N = 30000: "AlmostSolved" with the first settings, "Solved" here).
@@ -399,29 +401,17 @@ class DirectClarabelSocp:
         q = np.zeros(nx)
         q[idd:] = 2.0 * problem.delta * rho
         q *= OBJECTIVE_SCALE / max(float(q.sum()), 1e-300)
-        # Interleave by stage, (β_k, ε_k, δ_k) and (rows of point k, cap k, cone k, interval cone k): the KKT
-        # matrix becomes banded in this order, and the factorisation is ~1.5-2x faster than with the blocks.
-        nn_stage = np.concatenate([point[keep_hi], point[keep_lo], cap])
-        stage = np.concatenate([[-1] * 4, nn_stage, np.repeat(np.arange(N + 1), 3), np.repeat(np.arange(N), 3)])
-        kind = np.concatenate([[0] * 4, np.zeros(n_nonneg), np.ones(3 * (N + 1)), np.full(3 * N, 2)])
-        row_order = np.lexsort((np.arange(m), kind, stage))
-        col_order = np.empty(nx, dtype=int)  # new column → old column
-        col_order[0::3] = ib + np.arange(N + 1)
-        col_order[1::3] = ie + np.arange(N + 1)
-        col_order[2::3] = idd + np.arange(N)
-        self.A = A[:, col_order].tocsr()[row_order].tocsc()
-        self.rhs, self.q = rhs[row_order], q[col_order]
-        self.beta_cols = np.arange(0, nx, 3)
+        # Rows and columns stay in assembly order, with all limit rows and caps in one nonnegative cone: Clarabel
+        # orders the KKT system itself (AMD), and one cone object instead of one per stage is cheaper to set up
+        # and to loop over (UR5, N = 10⁴: −5 to −10 % CPU time against per-stage cones interleaved by stage).
+        self.A, self.rhs, self.q = A, rhs, q
+        self.beta_cols = np.arange(ib, ib + N + 1)
         self.P = sp.csc_matrix((nx, nx))
-        counts = np.bincount(nn_stage, minlength=N + 1)
         soc = clarabel.SecondOrderConeT(3)
-        nonneg = {c: clarabel.NonnegativeConeT(int(c)) for c in np.unique(counts) if c}
         cones: list[object] = [clarabel.ZeroConeT(4)]
-        for k, count in enumerate(counts.tolist()):
-            if count:
-                cones.append(nonneg[count])
-            cones += (soc, soc) if k < N else (soc,)
-        self.cones = cones
+        if n_nonneg:
+            cones.append(clarabel.NonnegativeConeT(n_nonneg))
+        self.cones = cones + [soc] * (2 * N + 1)
         self.rows_nonneg = n_nonneg
         self.attempts: list[str] = []
 
