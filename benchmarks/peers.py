@@ -2,7 +2,8 @@
 
 One process, one robot, one path, one grid and the same torque limits for every tool; end to end (each tool
 computes its own path-projected dynamics from the same q(s), then builds and solves); best of ``--repeats``
-runs (default 5) per tool and grid, so the ratios are measured side by side on the same machine and load.
+runs (default 5) per tool and grid, taken round-robin (each round runs every tool at every grid once), so the
+ratios and exponents are measured side by side on the same machine and load.
 
 Usage::
 
@@ -191,32 +192,46 @@ def tools() -> tuple[dict[str, Tool], list[str]]:
 
 # ---------------------------------------------------------------------------------------------- measuring
 def measure(grids: list[int], repeats: int, skip: dict[str, int]) -> tuple[dict, list[str], str]:
-    """Best-of-``repeats`` seconds and the duration per (tool, N); notes; robot name."""
+    """Best-of-``repeats`` seconds and the duration per (tool, N); notes; robot name.
+
+    The repeats are round-robin: each round runs every (N, tool) once. A slow phase of the machine (other
+    jobs, memory traffic from neighbours: the N = 10⁴ runs are memory-bound) then hits every tool and every N
+    alike instead of one tool's whole series, so the ratios and the exponents compare like with like.
+    """
     robot = load_robot()
     path = ct.JointPath.random_waypoints(robot.dof, seed=1)
     found, notes = tools()
     run_ours(robot, path, 50, "toppra-lp", "exact")  # compile / load the numba kernels
     run_ours(robot, path, 50, "socp", None)  # ... and the SOCP's row-pruning kernel
-    table: dict[tuple[str, int], tuple[float, float, str]] = {}
+    cells = []
     for N in grids:
-        for name, tool in found.items():
+        for name in found:
             if N > skip.get(name, sys.maxsize):
                 notes.append(f"{name} at N={N}: skipped (--max-n)")
+            else:
+                cells.append((name, N))
+    best: dict[tuple[str, int], Run] = {}
+    last: dict[tuple[str, int], Run] = {}
+    for _ in range(repeats):
+        for name, N in cells:
+            if (name, N) in last and last[(name, N)] is None:
+                continue  # failed in an earlier round
+            gc.collect()
+            try:
+                run = found[name](robot, path, N)
+            except Exception as exc:  # noqa: BLE001 - a peer failure is a row, not a crash
+                notes.append(f"{name} at N={N}: {type(exc).__name__}: {exc}")
+                last[(name, N)] = None  # type: ignore[assignment]
                 continue
-            best, run, best_run = np.inf, None, None
-            for _ in range(repeats):
-                gc.collect()
-                try:
-                    run = tool(robot, path, N)
-                except Exception as exc:  # noqa: BLE001 - a peer failure is a row, not a crash
-                    notes.append(f"{name} at N={N}: {type(exc).__name__}: {exc}")
-                    run = None
-                    break
-                if run.seconds < best:
-                    best, best_run = run.seconds, run
-            if run is not None and best_run is not None:
-                table[(name, N)] = (best, run.duration, run.status, best_run.solve_s, best_run.build_s)
-                log.info("%-30s N=%6d  %.4f s  T=%.9f  %s", name, N, best, run.duration, run.status)
+            last[(name, N)] = run
+            if (name, N) not in best or run.seconds < best[(name, N)].seconds:
+                best[(name, N)] = run
+    table: dict[tuple[str, int], tuple[float, float, str, float, float]] = {}
+    for name, N in cells:
+        run, fastest = last.get((name, N)), best.get((name, N))
+        if run is not None and fastest is not None:
+            table[(name, N)] = (fastest.seconds, run.duration, run.status, fastest.solve_s, fastest.build_s)
+            log.info("%-30s N=%6d  %.4f s  T=%.9f  %s", name, N, fastest.seconds, run.duration, run.status)
     return table, notes, robot.name
 
 
@@ -247,7 +262,7 @@ where wall time was too noisy), shipped arm6 URDF, ``random_waypoints(6, seed=�
 | Clarabel ``tol_feas = 1e-7`` (rows normalised; the need is 1e-6) | torque only: 7 "AlmostSolved" → 0 |
 | iterative refinement off (back on in the fallback) | 113 ms → 52 ms CPU |
 | fix e_0 = ṡ_start, e_N = ṡ_end (zero-cone rows) | iterations 24–43 → 15–23; T as the model to 5e-8 |
-| interleave variables and rows by stage (banded KKT) | 123 → 79 ms (N=1000), 2.9 → 1.27 s (N=10⁴) |
+| interleave variables and rows by stage (banded KKT; undone later) | 123 → 79 ms (N=1000), 2.9 → 1.27 s (N=10⁴) |
 | scale b by an acceleration-limited estimate (slow robots) | 7-DoF chain, T = 150 s: excess 7.6e-6 → 2e-8 |
 | cascade: fast → refinement → short steps → CVXPY (N ≤ 2e4) | N = 30000: "Solved" at the 2nd step |
 
@@ -278,6 +293,9 @@ iteration counts are exact, times are best-of-3 wall or CPU time in one process,
 | objective scaled to 10 at b = σ (duals ~10/N) | 13 → 12 | 17 → 16 |
 | static regularisation off (CPU time) | −5 % | −11 % |
 | end to end (peer table, before → after; 3 runs at load ≈ 0.9) | 54.9 → 34–37 ms | 1117 → 478–566 ms |
+| objective scaled to 30 instead of 10 (60 problems: 849 → 820 iterations) | 12 → 12 | 16 → 15 |
+| one nonnegative cone for all limit rows, assembly order (no interleaving) | Clarabel CPU −1.5 to −5 % | −3 to −7 % |
+| end to end, 4 peer runs after these two (the first two not round-robin) | 32.0–35.8 ms | 436–509 ms |
 
 The exact pruning solves a relaxation (the rows that only the polygon test over K ∩ L drops are left out,
 and so are the bounds b ∈ K ∩ L, which cost more iterations than the rows they save) and accepts its optimum
@@ -285,18 +303,36 @@ only with a certificate: it lies in K ∩ L and meets the dropped rows (else the
 test problems it never was). Durations: within 4e-8 of the previous build on 76 problems (UR5, arm6 with and
 without velocity limits, N = 100/1000/300-midpoint, 6 seeds). At N = 30000 with velocity caps (arm6) the first
 attempt takes 35 iterations instead of 25 without equilibration (still "Solved", T within 1.2e-8).
-The exponent target (≤ 1.15) is met or missed by noise: 1.147, 1.181, 1.175 in three runs (best of 5, 5, 10).
+The exponent target (≤ 1.15) is met or missed by noise: 1.147, 1.181, 1.175 in three runs (best of 5, 5, 10)
+before the last two levers; 1.109, 1.153, 1.135, 1.168 in four runs after them (best of 10). The N = 10⁴ time
+varies by up to 15 % between processes while the best of 10 within a process is stable, so one run's exponent
+is uncertain by about ±0.03.
+
+**Tried and not kept** (same set of problems): Clarabel's ``max_step_fraction`` 0.995/0.999 (0 to +2
+iterations); scaling β, ε or δ (Clarabel's path is invariant to column scaling: identical iteration counts);
+scaling the limit rows or the cones by 0.1-3 (+2 to +20 iterations over 12 problems); σ from TOPP-RA's
+greedy profile instead of the maximum velocity curve (+1 iteration at N = 10⁴ on 4 of 6 paths); other input
+orders (reversed, blocked: within 3 %, since Clarabel orders the KKT itself); ``direct_solve_method="faer"``
+with 1 or 2 threads (+10 to +25 % at N = 10⁴); passing the matrices as Python lists (no faster). An
+active-set relaxation (keep only the rows near-active at TOPP-RA's profile, certify the optimum, fall back)
+would save 11 % at N = 1000 and 19 % at N = 10⁴ if its guess were right (measured with the rows active at the
+true optimum), but the optimum of the relaxation left the dropped rows on 12-32 of 48 problems (keeping the
+rows that can bind within 2-30 % of the greedy profile), and each such miss costs a second solve.
 
 **Left as it is.** ``dynamics.py``: three RNEA calls per point (≈ 5 µs a point) are the floor for the exact
 backend; pinocchio has no batched RNEA in Python, so there is nothing to vectorise. SOCP time per Clarabel
 iteration still grows faster than N between 1000 and 10000 (1.24 → 19.1 ms, 15×) and iterations grow
-12 → 16. This is Clarabel on this machine, not the formulation: a synthetic banded LP with the same KKT size
-(13k → 131k) takes 1.26 → 23.8 ms per iteration (19×), 16 → 20 iterations, 5 → 81 ms setup. No fill-in:
+12 → 16 (15 now). At the optimum exactly one limit row is active per stage (995 of 1000, 9995 of 10⁴
+stages) and complementarity is strict, so the extra iterations are not degeneracy of the data. This is
+Clarabel on this machine, not the formulation: a synthetic banded LP with the same KKT size (13k → 131k)
+takes 1.26 → 23.8 ms per iteration (19×), 16 → 20 iterations, 5 → 81 ms setup. No fill-in:
 QDLDL's factor has 3.7 entries per KKT row at both sizes (measured before the exact pruning). Streaming
 vector operations cost the same per element at both sizes (0.45 ns), but random gathers double
 (1.8 → 3.6 ns) once the arrays leave the 2 MiB L2 cache, and the AMD-ordered factorisation, solves and KKT
-updates are such gathers. Clarabel offers no ordering option; only a smaller KKT helps, and the cone rows
-(6 per stage, with 3 variables and ≈ 2.6 limit rows) are now most of it.
+updates are such gathers (a profile at N = 10⁴ spreads the time evenly over Clarabel's factorisation,
+solves, cone updates and residuals: it is memory-bound everywhere). Clarabel offers no ordering option;
+only a smaller KKT helps, and the cone rows (6 per stage, with 3 variables and ≈ 2.6 limit rows) are now
+most of it.
 """
 
 RATIOS = (
@@ -351,7 +387,8 @@ def report(table: dict, grids: list[int], repeats: int, notes: list[str], robot:
         "",
         f"Robot **{robot}** (URDF effort limits, velocity limits off), path `JointPath.random_waypoints(6, seed=1)`,",
         f"uniform collocation grid, ṡ(0) = ṡ(T) = 0. End to end (dynamics coefficients + build + solve), best of "
-        f"{repeats} runs, every tool in the same process, one after the other. Versions: {_versions()}.",
+        f"{repeats} runs, every tool in the same process, round-robin (each round runs every tool at every N once). "
+        f"Versions: {_versions()}.",
         "",
         "## End-to-end time [ms] (best of runs)",
         "",
