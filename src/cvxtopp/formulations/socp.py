@@ -166,6 +166,41 @@ def point_bounds(
     return b_lo, b_hi, a_lo, a_hi
 
 
+#: points per block in :func:`box_rows`: the (block, r, r) temporaries of :func:`point_bounds` then stay in the
+#: L2 cache (UR5, N = 10⁴: 11.1 → 7.6 ms for point_bounds; N = 1000: 0.84 → 0.73 ms)
+BOX_BLOCK = 1024
+
+
+def box_rows(
+    F: np.ndarray, G: np.ndarray, lo: np.ndarray, hi: np.ndarray, b_cap: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`point_bounds` and the box test, block by block (:data:`BOX_BLOCK` points).
+
+    A row side is kept unless its extreme over the box [a_lo, a_hi] × [b_lo, b_hi] of its point stays inside
+    its bound by :data:`PRUNE_MARGIN` (then it is no facet of the point's admissible set).
+
+    Returns
+    -------
+    b_lo, b_hi : ndarray, shape (N,)
+        As :func:`point_bounds`.
+    keep_hi, keep_lo : ndarray of bool, shape (N, r)
+        The upper / lower row sides that may bind (NaN bounds, at an empty point, keep the row).
+    """
+    parts = []
+    for i in range(0, F.shape[0], BOX_BLOCK):
+        block = slice(i, i + BOX_BLOCK)
+        f, g, low, high = F[block], G[block], lo[block], hi[block]
+        b_lo, b_hi, a_lo, a_hi = point_bounds(f, g, low, high, b_cap[block])
+        with np.errstate(invalid="ignore"):  # F = 0 with an unbounded a-box: the a term is 0
+            f_lo = np.where(f == 0.0, 0.0, f * a_lo[:, None])
+            f_hi = np.where(f == 0.0, 0.0, f * a_hi[:, None])
+            vmax = np.maximum(f_lo, f_hi) + np.maximum(g * b_lo[:, None], g * b_hi[:, None])
+            vmin = np.minimum(f_lo, f_hi) + np.minimum(g * b_lo[:, None], g * b_hi[:, None])
+        parts.append((b_lo, b_hi, ~(vmax <= high - PRUNE_MARGIN), ~(vmin >= low + PRUNE_MARGIN)))
+    b_lo, b_hi, keep_hi, keep_lo = (np.concatenate(p) for p in zip(*parts, strict=True))
+    return b_lo, b_hi, keep_hi, keep_lo
+
+
 def _accel_limited(problem: Problem, cap: np.ndarray, rows: object) -> np.ndarray:
     """A cheap estimate of the optimal b (N+1,), used only to scale the SOCP's variables.
 
@@ -292,7 +327,7 @@ class DirectClarabelSocp:
         N, r = rows.F.shape
         w0, w1 = problem.weights
         ub = problem.b_upper
-        b_lo, b_hi, a_lo, a_hi = point_bounds(rows.F, rows.G, rows.lo, rows.hi, w0 * ub[:-1] + w1 * ub[1:])
+        b_lo, b_hi, keep_hi, keep_lo = box_rows(rows.F, rows.G, rows.lo, rows.hi, w0 * ub[:-1] + w1 * ub[1:])
         self.empty_points = np.flatnonzero(b_lo > b_hi * (1 + 1e-12) + 1e-12)
         if problem.scheme == "collocation":
             implied = np.append(b_hi, np.inf)
@@ -309,15 +344,6 @@ class DirectClarabelSocp:
         top = float(np.max(sig, initial=1.0))
         sig = np.clip(sig, 1e-6 * max(top, 1e-12), None)
         self.sigma = sig
-        F, G = rows.F, rows.G
-        with np.errstate(invalid="ignore"):  # F = 0 with an unbounded a-box: the a term is 0
-            F_lo = np.where(F == 0.0, 0.0, F * a_lo[:, None])
-            F_hi = np.where(F == 0.0, 0.0, F * a_hi[:, None])
-            F_box, F_min = np.maximum(F_lo, F_hi), np.minimum(F_lo, F_hi)
-            vmax = F_box + np.maximum(G * b_lo[:, None], G * b_hi[:, None])
-            vmin = F_min + np.minimum(G * b_lo[:, None], G * b_hi[:, None])
-        keep_hi = ~(vmax <= rows.hi - PRUNE_MARGIN)  # NaN (empty point) keeps the row
-        keep_lo = ~(vmin >= rows.lo + PRUNE_MARGIN)
         self.rows_box = int(keep_hi.sum() + keep_lo.sum())
         # exact pruning (a relaxation with a certificate, see the class docstring): drop the row sides that stay
         # inside their bounds over stage k's polygon (its rows, b_k ∈ X_k, b_{k+1} ∈ X_{k+1})
@@ -351,6 +377,7 @@ class DirectClarabelSocp:
                            problem.sd_end / np.sqrt(sig[N])]))  # fmt: skip
         m = 4
         two_delta = 2.0 * problem.delta[:, None]
+        F, G = rows.F, rows.G
         P = (-F / two_delta + w0 * G) * sig[:-1, None]  # coefficient of β_k
         Q = (F / two_delta + w1 * G) * sig[1:, None]  # coefficient of β_{k+1}
         point = np.broadcast_to(np.arange(N)[:, None], F.shape)
