@@ -349,6 +349,28 @@ def test_direct_socp_cascade_falls_back_and_keeps_raw_status(monkeypatch, circle
     assert result.status == "optimal" and result.duration == pytest.approx(reference, rel=tol.FAST_PATH_DURATION_REL)
 
 
+def test_retried_forward_steps_count_in_iterations_and_time(monkeypatch, circle100) -> None:
+    """A forward-pass LP that fails and is retried with widened rows counts: iterations and seconds add up."""
+    from cvxtopp.formulations import toppra_lp
+    from cvxtopp.formulations.base import SolveOutcome
+
+    reference = ct.solve(circle100, "toppra-lp", reachable=False)
+    original = toppra_lp.CvxpyStageSolver.lp1
+    failed = SolveOutcome("infeasible", "PrimalInfeasible", 1000, 5.0)
+
+    def lp1(self, k, x, tlo, thi, relax=0.0):  # noqa: ANN001, ANN202 - the stage-solver signature
+        if k == 40 and relax == 0.0:
+            return float("nan"), failed  # one failed first attempt, retried with relax = 1e-10
+        return original(self, k, x, tlo, thi, relax)
+
+    monkeypatch.setattr(toppra_lp.CvxpyStageSolver, "lp1", lp1)
+    result = ct.solve(circle100, "toppra-lp", reachable=False)
+    assert result.duration == pytest.approx(reference.duration, rel=tol.FAST_PATH_DURATION_REL)
+    assert result.iterations >= reference.iterations - 20 + failed.iterations  # retry: ~ as many as the original
+    assert result.timings.solve_s >= failed.seconds
+    assert any("widened" in note for note in result.notes)
+
+
 def test_exact_backend_under_friction_passes(two_link, circle) -> None:
     """The linearised friction passes (toppra_friction) run on any stage backend: exact equals CVXPY."""
     robot = two_link.with_limits(coulomb=np.array([1.0, 0.5]), viscous=np.array([0.8, 0.4]))

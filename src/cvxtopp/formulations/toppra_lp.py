@@ -363,9 +363,13 @@ class _Passes:
         self.last_status = "n/a"
         self.relaxed = 0.0
 
-    def _account(self, out: SolveOutcome, k: int) -> None:
+    def _spend(self, out: SolveOutcome) -> None:
+        """Count an LP's iterations and seconds (also those of an attempt that is retried)."""
         self.iterations += out.iterations
         self.seconds += out.seconds
+
+    def _account(self, out: SolveOutcome, k: int) -> None:
+        self._spend(out)
         self.inaccurate |= out.inaccurate
         self.last_status = out.raw_status
         if out.ok:
@@ -441,6 +445,7 @@ class _Passes:
                 while not out.ok and relax < 1e-7:
                     # x_k sits on the boundary of K_k, which an interior-point solver locates to ~1e-9
                     # relative: retry with the rows widened by a tolerance far below grid_violation's 1e-6.
+                    self._spend(out)
                     relax = 1e-10 if relax == 0.0 else 10.0 * relax
                     u, out = self.stage.lp1(k, float(x[k]), tlo, thi, relax=relax)
                 if relax > 0.0 and out.ok:
