@@ -304,9 +304,9 @@ test problems it never was). Durations: within 4e-8 of the previous build on 76 
 without velocity limits, N = 100/1000/300-midpoint, 6 seeds). At N = 30000 with velocity caps (arm6) the first
 attempt takes 35 iterations instead of 25 without equilibration (still "Solved", T within 1.2e-8).
 The exponent target (≤ 1.15) is met or missed by noise: 1.147, 1.181, 1.175 in three runs (best of 5, 5, 10)
-before the last two levers; 1.109, 1.153, 1.135, 1.168 in four runs after them (best of 10). The N = 10⁴ time
-varies by up to 15 % between processes while the best of 10 within a process is stable, so one run's exponent
-is uncertain by about ±0.03.
+before the last two levers; 1.109, 1.153, 1.135, 1.168, 1.150, 1.149, 1.171 in seven runs after them (best of
+10; median 1.150). The N = 10⁴ time varies by up to 15 % between processes while the best of 10 within a
+process is stable, so one run's exponent is uncertain by about ±0.03.
 
 **Tried and not kept** (same set of problems): Clarabel's ``max_step_fraction`` 0.995/0.999 (0 to +2
 iterations); scaling β, ε or δ (Clarabel's path is invariant to column scaling: identical iteration counts);
