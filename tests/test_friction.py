@@ -282,6 +282,28 @@ def test_heavy_viscous_friction_first_tangents_are_lowered(two_link, circle, two
     assert results["socp"].duration > two_link_cases("collocation", "viscous")[1]["socp"].duration
 
 
+def test_socp_friction_iterations_count_every_solve(monkeypatch, two_link, circle) -> None:
+    """Result.iterations and solve_s add up every solve, the failed first tangents (÷4 retries) included."""
+    from cvxtopp.formulations import base, socp
+
+    outcomes = []
+    for cls in (base.CvxpySolve, socp.DirectClarabelSocp):
+        original = cls.solve
+
+        def recording(self, _original=original):  # noqa: ANN001, ANN202
+            out = _original(self)
+            outcomes.append(out)
+            return out
+
+        monkeypatch.setattr(cls, "solve", recording)
+    problem = ct.Problem(two_link.with_limits(coulomb=FC, viscous=(10.0, 5.0)), circle, N_TWO_LINK)
+    result = ct.solve(problem, "socp")
+    assert any("÷4" in note for note in result.notes)
+    assert any(not out.ok for out in outcomes)  # the case has failed solves
+    assert result.iterations == sum(out.iterations for out in outcomes)
+    assert result.timings.solve_s == pytest.approx(sum(out.seconds for out in outcomes), rel=1e-9)
+
+
 def test_friction_passes_agree_across_stage_backends(two_link_cases) -> None:
     """The friction passes depend only on the stage-solver interface: the ``exact`` backend, when it is
     registered, gives the same profile as CVXPY/Clarabel."""

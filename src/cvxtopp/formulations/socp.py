@@ -167,7 +167,7 @@ def point_bounds(
 
 
 #: points per block in :func:`box_rows`: the (block, r, r) temporaries of :func:`point_bounds` then stay in the
-#: L2 cache (UR5, N = 10⁴: 11.1 → 7.6 ms for point_bounds; N = 1000: 0.84 → 0.73 ms)
+#: L2 cache (UR5, N = 10⁴: 11.1 → 7.6 ms for point_bounds; N ≤ 1024 is one block, as before)
 BOX_BLOCK = 1024
 
 
@@ -430,7 +430,7 @@ class DirectClarabelSocp:
         q *= OBJECTIVE_SCALE / max(float(q.sum()), 1e-300)
         # Rows and columns stay in assembly order, with all limit rows and caps in one nonnegative cone: Clarabel
         # orders the KKT system itself (AMD), and one cone object instead of one per stage is cheaper to set up
-        # and to loop over (UR5, N = 10⁴: −5 to −10 % CPU time against per-stage cones interleaved by stage).
+        # and to loop over (UR5, N = 10⁴: −3 to −7 % Clarabel CPU time against per-stage cones interleaved by stage).
         self.A, self.rhs, self.q = A, rhs, q
         self.beta_cols = np.arange(ib, ib + N + 1)
         self.P = sp.csc_matrix((nx, nx))
@@ -554,6 +554,7 @@ class SocpModel:
     ) -> None:
         self.problem = problem
         self.polish_moves: list[float] = []
+        self.failed_seconds, self.failed_iterations = 0.0, 0
         rows = problem.rows
         N, _ = rows.F.shape
         options = dict(solver_options or {})
@@ -653,12 +654,18 @@ class SocpModel:
 
     def _solve_once(self, method: str) -> tuple[np.ndarray, object]:
         outcome = self._solve.solve()
-        if outcome.status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
-            raise infeasible_error(self.problem, method, self.solver, outcome.raw_status)
-        check_outcome(outcome, method, self.solver)
+        try:
+            if outcome.status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
+                raise infeasible_error(self.problem, method, self.solver, outcome.raw_status)
+            check_outcome(outcome, method, self.solver)
+            if self.b.value is None:
+                raise SolverError(method, self.solver, outcome.raw_status, detail="no primal solution returned")
+        except (InfeasibleError, SolverError):
+            # a caller that retries (the friction loop) still counts this solve's time and iterations
+            self.failed_seconds += outcome.seconds
+            self.failed_iterations += outcome.iterations
+            raise
         value = self.b.value
-        if value is None:
-            raise SolverError(method, self.solver, outcome.raw_status, detail="no primal solution returned")
         b = np.maximum(np.asarray(value, dtype=float), 0.0)
         b[0], b[-1] = self.problem.b_start, self.problem.b_end
         b, moved, ok = polish(self.problem, b)
@@ -753,8 +760,8 @@ class SocpModel:
             Profile.from_b(problem.s, best_b),
             "inaccurate" if inaccurate else "optimal",
             out.raw_status,
-            iters,
-            t_solve,
+            iters + self.failed_iterations,
+            t_solve + self.failed_seconds,
             tuple(history),
             tuple(notes),
         )

@@ -378,6 +378,7 @@ class _Passes:
     def _infeasible(self, out: SolveOutcome, k: int, what: str) -> CvxtoppError | None:
         if out.ok:
             return None
+        self._spend(out)  # the failed LP's time counts too
         if out.status.startswith("infeasible"):
             log.info("%s: the %s became empty at stage %d; diagnosing", METHOD, what, k)
             return infeasible_error(self.problem, METHOD, self.stage.name, f"{what} empty at stage {k}", stage=k)
@@ -472,6 +473,7 @@ class _Passes:
             for c in ((0.0, 1.0), (0.0, -1.0)):
                 z, out = self.stage.lp2(k, c, 0.0, float(d.x_upper[k]), 0.0, float(d.x_upper[k + 1]))
                 if not out.ok:
+                    self._spend(out)
                     vals = [np.nan, np.nan]
                     break
                 self._account(out, k)
@@ -487,6 +489,7 @@ class _Passes:
                 c = (sign * d.two_delta[k], sign * 1.0)
                 z, out = self.stage.lp2(k, c, float(L[k, 0]), float(L[k, 1]), 0.0, float(d.x_upper[k + 1]))
                 if not out.ok:
+                    self._spend(out)
                     vals = [np.nan, np.nan]
                     break
                 self._account(out, k)
