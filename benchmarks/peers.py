@@ -2,8 +2,9 @@
 
 One process, one robot, one path, one grid and the same torque limits for every tool; end to end (each tool
 computes its own path-projected dynamics from the same q(s), then builds and solves); best of ``--repeats``
-runs (default 5) per tool and grid, taken round-robin (each round runs every tool at every grid once), so the
-ratios and exponents are measured side by side on the same machine and load.
+runs (default 5) per tool and grid, taken round-robin (each round runs every tool at every grid once), so a
+slow phase of the machine hits every tool and grid alike (it does not remove the up-to-15 % variation of the
+memory-bound N = 10⁴ runs between processes).
 
 Usage::
 
@@ -212,6 +213,7 @@ def measure(grids: list[int], repeats: int, skip: dict[str, int]) -> tuple[dict,
                 cells.append((name, N))
     best: dict[tuple[str, int], Run] = {}
     last: dict[tuple[str, int], Run] = {}
+    seen: dict[tuple[str, int], set[tuple[float, str]]] = {}
     for _ in range(repeats):
         for name, N in cells:
             if (name, N) in last and last[(name, N)] is None:
@@ -224,14 +226,17 @@ def measure(grids: list[int], repeats: int, skip: dict[str, int]) -> tuple[dict,
                 last[(name, N)] = None  # type: ignore[assignment]
                 continue
             last[(name, N)] = run
+            seen.setdefault((name, N), set()).add((round(run.duration, 12), run.status))
             if (name, N) not in best or run.seconds < best[(name, N)].seconds:
                 best[(name, N)] = run
     table: dict[tuple[str, int], tuple[float, float, str, float, float]] = {}
     for name, N in cells:
         run, fastest = last.get((name, N)), best.get((name, N))
         if run is not None and fastest is not None:
-            table[(name, N)] = (fastest.seconds, run.duration, run.status, fastest.solve_s, fastest.build_s)
-            log.info("%-30s N=%6d  %.4f s  T=%.9f  %s", name, N, fastest.seconds, run.duration, run.status)
+            table[(name, N)] = (fastest.seconds, fastest.duration, fastest.status, fastest.solve_s, fastest.build_s)
+            log.info("%-30s N=%6d  %.4f s  T=%.9f  %s", name, N, fastest.seconds, fastest.duration, fastest.status)
+            if len(seen[(name, N)]) > 1:
+                notes.append(f"{name} at N={N}: the runs differ in duration or status: {sorted(seen[(name, N)])}")
     return table, notes, robot.name
 
 
@@ -295,7 +300,7 @@ iteration counts are exact, times are best-of-3 wall or CPU time in one process,
 | end to end (peer table, before → after; 3 runs at load ≈ 0.9) | 54.9 → 34–37 ms | 1117 → 478–566 ms |
 | objective scaled to 30 instead of 10 (60 problems: 849 → 820 iterations) | 12 → 12 | 16 → 15 |
 | one nonnegative cone for all limit rows, assembly order (no interleaving) | Clarabel CPU −1.5 to −5 % | −3 to −7 % |
-| end to end, 4 peer runs after these two (the first two not round-robin) | 32.0–35.8 ms | 436–509 ms |
+| end to end, 7 peer runs after these two (the first two not round-robin) | 31.6–35.8 ms | 436–509 ms |
 
 The exact pruning solves a relaxation (the rows that only the polygon test over K ∩ L drops are left out,
 and so are the bounds b ∈ K ∩ L, which cost more iterations than the rows they save) and accepts its optimum
