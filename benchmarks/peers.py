@@ -322,7 +322,18 @@ with 1 or 2 threads (+10 to +25 % at N = 10⁴); passing the matrices as Python 
 active-set relaxation (keep only the rows near-active at TOPP-RA's profile, certify the optimum, fall back)
 would save 11 % at N = 1000 and 19 % at N = 10⁴ if its guess were right (measured with the rows active at the
 true optimum), but the optimum of the relaxation left the dropped rows on 12-32 of 48 problems (keeping the
-rows that can bind within 2-30 % of the greedy profile), and each such miss costs a second solve.
+rows that can bind within 2-30 % of the greedy profile), and each such miss costs a second solve. Replacing
+ε_k ≤ √b_k by its tangent at TOPP-RA's profile (a relaxation, ε eliminated, KKT ≈ 7.6 instead of 11.6 rows a
+stage, certified by the bracket T_tangent ≤ T* ≤ T) would leave a bracket of 2e-10 to 1.3e-3 of T on 16
+problems (TOPP-RA's profile is up to 43× off b* at greedy traps), so it needs 2-3 solves. Stopping Clarabel
+at a gap of 1e-4 and finishing by an active-set Newton step (crossover) fails to identify the active rows at
+N = 10⁴ (s/z of active and inactive rows overlap; 570-1480 of 9995 active rows missed).
+
+**TOPP-RA through Clarabel, tried and not kept.** In the forward pass, where x_k is the top of K_k and that
+top is a vertex, the step's only admissible u is the one the max-x LP of the backward pass found; taking it
+instead of solving the degenerate lp1 cut the solve time at N = 10⁴ from 2.57 to 1.10 s (24 iterations a
+stage at every N, no widened rows), but at greedy traps (ṡ ≈ 0 at interior points) the durations then moved by
+up to 1e-6 between equivalent problems (s in other units), 5× more than now.
 
 **Left as it is.** ``dynamics.py``: three RNEA calls per point (≈ 5 µs a point) are the floor for the exact
 backend; pinocchio has no batched RNEA in Python, so there is nothing to vectorise. SOCP time per Clarabel
