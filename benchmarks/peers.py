@@ -300,7 +300,7 @@ iteration counts are exact, times are best-of-3 wall or CPU time in one process,
 | end to end (peer table, before → after; 3 runs at load ≈ 0.9) | 54.9 → 34–37 ms | 1117 → 478–566 ms |
 | objective scaled to 30 instead of 10 (60 problems: 849 → 820 iterations) | 12 → 12 | 16 → 15 |
 | one nonnegative cone for all limit rows, assembly order (no interleaving) | Clarabel CPU −1.5 to −5 % | −3 to −7 % |
-| end to end, 7 peer runs after these two (the first two not round-robin) | 31.6–35.8 ms | 436–509 ms |
+| end to end, 8 peer runs after these two (the first two not round-robin) | 31.6–35.8 ms | 436–509 ms |
 
 The exact pruning solves a relaxation (the rows that only the polygon test over K ∩ L drops are left out,
 and so are the bounds b ∈ K ∩ L, which cost more iterations than the rows they save) and accepts its optimum
@@ -309,8 +309,8 @@ test problems it never was). Durations: within 4e-8 of the previous build on 76 
 without velocity limits, N = 100/1000/300-midpoint, 6 seeds). At N = 30000 with velocity caps (arm6) the first
 attempt takes 35 iterations instead of 25 without equilibration (still "Solved", T within 1.2e-8).
 The exponent target (≤ 1.15) is met or missed by noise: 1.147, 1.181, 1.175 in three runs (best of 5, 5, 10)
-before the last two levers; 1.109, 1.153, 1.135, 1.168, 1.150, 1.149, 1.171 in seven runs after them (best of
-10; median 1.150). The N = 10⁴ time varies by up to 15 % between processes while the best of 10 within a
+before the last two levers; 1.109, 1.153, 1.135, 1.168, 1.150, 1.149, 1.171, 1.182 in eight runs after them
+(best of 10; median 1.152). The N = 10⁴ time varies by up to 15 % between processes while the best of 10 within a
 process is stable, so one run's exponent is uncertain by about ±0.03.
 
 **Tried and not kept** (same set of problems): Clarabel's ``max_step_fraction`` 0.995/0.999 (0 to +2
