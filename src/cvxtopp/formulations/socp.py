@@ -32,9 +32,9 @@ from ..diagnose import infeasible_error
 from ..errors import InfeasibleError, SolverError
 from ..problem import Problem
 from ..result import Profile, Result, Timings
+from . import stage_exact
 from .base import CvxpySolve, SolveOutcome, check_outcome, register, resolve_solver
 from .polish import polish
-from .stage_exact import row_ranges as stage_exact_row_ranges
 from .toppra_lp import StageData
 
 log = logging.getLogger(__name__)
@@ -249,8 +249,6 @@ CAP_RELAX = 0.1
 
 def _can_prune(problem: Problem) -> bool:
     """Exact pruning applies: it is switched on, numba's kernels are there and the rows are linear."""
-    from . import stage_exact
-
     return EXACT_PRUNE and stage_exact.HAVE_NUMBA and not problem.rows.has_sqrt
 
 
@@ -263,8 +261,6 @@ def feasible_intervals(problem: Problem, data: StageData | None = None) -> np.nd
     (the solver then reports the infeasibility as usual). ``data`` is ``StageData.linear(problem)`` when the
     caller has it already.
     """
-    from . import stage_exact
-
     if not _can_prune(problem):
         return None
     solver = stage_exact.ExactStageSolver(data if data is not None else StageData.linear(problem), {})
@@ -350,7 +346,7 @@ class DirectClarabelSocp:
         data = StageData.linear(problem) if exact_prune and _can_prune(problem) else None
         X = feasible_intervals(problem, data) if data is not None else None
         if X is not None:
-            w_min, w_max, bad = stage_exact_row_ranges(data, X)
+            w_min, w_max, bad = stage_exact.row_ranges(data, X)
             if bad < 0:
                 self._relaxed_hi = keep_hi & (w_max <= rows.hi - PRUNE_MARGIN)
                 self._relaxed_lo = keep_lo & (w_min >= rows.lo + PRUNE_MARGIN)
@@ -520,12 +516,12 @@ class DirectClarabelSocp:
         slack = RELAXATION_CHECK * max(1.0, float(X[:, 1].max(initial=0.0)))
         if not (np.all(b >= X[:, 0] - slack) and np.all(b <= X[:, 1] + slack)):
             return False
-        value = rows.value(np.diff(b) / (2.0 * problem.delta), problem.b_hat(b))
-        excess_hi = (value - rows.hi)[self._relaxed_hi]
-        excess_lo = (rows.lo - value)[self._relaxed_lo]
         caps = self._relaxed_caps
         if not np.all(b[caps] <= problem.b_upper[caps] + slack):
             return False
+        value = rows.value(np.diff(b) / (2.0 * problem.delta), problem.b_hat(b))
+        excess_hi = (value - rows.hi)[self._relaxed_hi]
+        excess_lo = (rows.lo - value)[self._relaxed_lo]
         return bool(excess_hi.max(initial=0.0) <= RELAXATION_CHECK and excess_lo.max(initial=0.0) <= RELAXATION_CHECK)
 
 
