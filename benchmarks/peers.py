@@ -212,27 +212,26 @@ def measure(grids: list[int], repeats: int, skip: dict[str, int]) -> tuple[dict,
             else:
                 cells.append((name, N))
     best: dict[tuple[str, int], Run] = {}
-    last: dict[tuple[str, int], Run] = {}
+    failed: set[tuple[str, int]] = set()
     seen: dict[tuple[str, int], set[tuple[float, str]]] = {}
     for _ in range(repeats):
         for name, N in cells:
-            if (name, N) in last and last[(name, N)] is None:
-                continue  # failed in an earlier round
+            if (name, N) in failed:
+                continue  # failed in an earlier round: no row
             gc.collect()
             try:
                 run = found[name](robot, path, N)
             except Exception as exc:  # noqa: BLE001 - a peer failure is a row, not a crash
                 notes.append(f"{name} at N={N}: {type(exc).__name__}: {exc}")
-                last[(name, N)] = None  # type: ignore[assignment]
+                failed.add((name, N))
                 continue
-            last[(name, N)] = run
             seen.setdefault((name, N), set()).add((round(run.duration, 12), run.status))
             if (name, N) not in best or run.seconds < best[(name, N)].seconds:
                 best[(name, N)] = run
     table: dict[tuple[str, int], tuple[float, float, str, float, float]] = {}
     for name, N in cells:
-        run, fastest = last.get((name, N)), best.get((name, N))
-        if run is not None and fastest is not None:
+        fastest = best.get((name, N))
+        if fastest is not None and (name, N) not in failed:
             table[(name, N)] = (fastest.seconds, fastest.duration, fastest.status, fastest.solve_s, fastest.build_s)
             log.info("%-30s N=%6d  %.4f s  T=%.9f  %s", name, N, fastest.seconds, fastest.duration, fastest.status)
             if len(seen[(name, N)]) > 1:
