@@ -121,6 +121,11 @@ def slope_weight(k1: float, k2: float) -> float:
     return max(abs(k1), abs(k2)) / norm
 
 
+def _check_weight_rule(rule: str) -> None:
+    if rule not in WEIGHT_RULES:
+        raise InvalidInputError("weight_rule", rule, f"valid: {', '.join(WEIGHT_RULES)}")
+
+
 def p1_weight(k1: float, k2: float, rule: str = "1/K") -> float:
     """The weight of p1 in ``"improved-bezier"`` (module docstring, step 4).
 
@@ -136,8 +141,7 @@ def p1_weight(k1: float, k2: float, rule: str = "1/K") -> float:
     float
         The weight (dimensionless).
     """
-    if rule not in WEIGHT_RULES:
-        raise InvalidInputError("weight_rule", rule, f"valid: {', '.join(WEIGHT_RULES)}")
+    _check_weight_rule(rule)
     k = slope_weight(k1, k2)
     return 1.0 / k if rule == "1/K" else k
 
@@ -375,8 +379,7 @@ class BezierOptions:
     weight_rule: str = "1/K"
 
     def __post_init__(self) -> None:
-        if self.weight_rule not in WEIGHT_RULES:
-            raise InvalidInputError("weight_rule", self.weight_rule, f"valid: {', '.join(WEIGHT_RULES)}")
+        _check_weight_rule(self.weight_rule)
         if not (math.isfinite(self.mse_tolerance) and self.mse_tolerance > 0):
             raise InvalidInputError("mse_tolerance", self.mse_tolerance, "must be finite and > 0")
         if self.min_points < 2:
