@@ -402,3 +402,116 @@ def test_compiled_polish_equals_python_sweeps(arm6_torque) -> None:
     slack = 1e-12 * plain.max()
     assert polish_module._sweeps.py_func(P, Q, rows.lo, rows.hi, problem.b_upper, plain, slack)
     np.testing.assert_array_equal(plain, out)
+
+
+# ---------------------------------------------------------------------------------------------- split solve
+@pytest.fixture(scope="module")
+def arm6_split() -> ct.Problem:
+    """Torque limits only, N = 400: with 100-stage spans it has reachability-limited cuts, some not binding."""
+    robot = ct.Robot.arm6(velocity_limits=np.inf)
+    return ct.Problem(robot, ct.JointPath.random_waypoints(6, n_waypoints=6, seed=3), 400)
+
+
+def _spans(monkeypatch, stages: int = 100) -> None:
+    import cvxtopp.formulations.socp as socp
+
+    monkeypatch.setattr(socp, "SPLIT_STAGES", stages)
+
+
+def _duration(problem: ct.Problem, b: np.ndarray) -> float:
+    return ct.Profile.from_b(problem.s, np.maximum(b, 0.0)).duration
+
+
+@pytest.mark.skipif(not stage_exact.HAVE_NUMBA, reason="the split solve needs the exact sets (numba kernels)")
+def test_split_solve_is_certified_against_the_cvxpy_optimum(monkeypatch, arm6_split) -> None:
+    """Spans joined into one feasible profile; the dual bound lies below the independent optimum; same duration."""
+    import cvxtopp.formulations.socp as socp
+
+    _spans(monkeypatch)
+    problem = arm6_split
+    T_ref = _duration(problem, _cvxpy_optimum(problem))
+    split = DirectClarabelSocp(problem)
+    out = split.solve()
+    assert out.raw_status == "Solved" and split.attempts[-1].startswith("split:")
+    assert len(split.cuts) >= 3 and "merged" in " ".join(split.attempts)  # one cut binds, another is dropped
+    assert split.split_lower <= T_ref * (1 + 1e-8)  # a lower bound indeed (to the solvers' tolerance)
+    T = _duration(problem, split.b.value)
+    assert T - split.split_lower <= socp.SPLIT_GAP * T
+    assert T == pytest.approx(T_ref, rel=tol.FAST_PATH_DURATION_REL)
+    assert metrics.grid_violation(problem, ct.Profile.from_b(problem.s, split.b.value)) <= tol.GRID_VIOLATION
+    assert np.all(split.b.value <= problem.b_upper)
+    whole = DirectClarabelSocp(problem, split=False)
+    assert whole.solve().raw_status == "Solved" and whole.attempts == ["direct:Solved"]
+    assert out.iterations > whole.solve().iterations  # the spans' iterations add up
+    result = ct.solve(problem, "socp")
+    assert any("spans; certified" in note for note in result.notes)
+    off = ct.solve(problem, "socp", socp_split=False)
+    assert not off.notes and off.duration == pytest.approx(result.duration, rel=tol.FAST_PATH_DURATION_REL)
+
+
+@pytest.mark.skipif(not stage_exact.HAVE_NUMBA, reason="the split solve needs the exact sets (numba kernels)")
+def test_split_without_certificate_solves_the_whole_problem(monkeypatch, arm6_split) -> None:
+    """A gap above SPLIT_GAP is no certificate: the whole problem is solved, and the spans' iterations count."""
+    import cvxtopp.formulations.socp as socp
+
+    _spans(monkeypatch)
+    whole = DirectClarabelSocp(arm6_split, split=False)
+    reference = whole.solve()
+    monkeypatch.setattr(socp, "SPLIT_GAP", -1.0)
+    direct = DirectClarabelSocp(arm6_split)
+    out = direct.solve()
+    assert direct.attempts[-2].startswith("split gap") and direct.attempts[-1] == "direct:Solved"
+    np.testing.assert_array_equal(direct.b.value, whole.b.value)  # the same whole problem, assembled lazily
+    assert out.iterations > reference.iterations and out.seconds > 0.0
+
+
+@pytest.mark.skipif(not stage_exact.HAVE_NUMBA, reason="the split solve needs the exact sets (numba kernels)")
+def test_split_merges_spans_until_one_is_left(monkeypatch, arm6_split) -> None:
+    """No span reaches its cap (forced): the cuts merge away, and the last span is the whole problem."""
+    import cvxtopp.formulations.socp as socp
+
+    _spans(monkeypatch)
+    monkeypatch.setattr(socp, "SPLIT_ACTIVE", -1.0)
+    direct = DirectClarabelSocp(arm6_split)
+    out = direct.solve()
+    assert direct.attempts[-1].startswith("split:1 spans") and list(direct.cuts) == [0, arm6_split.N]
+    assert out.raw_status == "Solved"
+    T_ref = _duration(arm6_split, _cvxpy_optimum(arm6_split))
+    assert _duration(arm6_split, direct.b.value) == pytest.approx(T_ref, rel=tol.FAST_PATH_DURATION_REL)
+
+
+@pytest.mark.skipif(not stage_exact.HAVE_NUMBA, reason="the split solve needs the exact sets (numba kernels)")
+def test_split_cut_on_a_deceleration_arc_is_not_trusted(monkeypatch, arm6_split) -> None:
+    """A cut where controllability binds (max K_c < max L_c) breaks the spans' assumptions; the answer stands."""
+    _spans(monkeypatch)
+    problem = arm6_split
+    direct = DirectClarabelSocp(problem)
+    K, L = direct._sets
+    c = int(np.argmax(np.where(K[:, 1] > 0, (L[:, 1] - K[:, 1]) / np.maximum(L[:, 1], 1e-300), -np.inf)))
+    assert K[c, 1] < 0.99 * L[c, 1]
+    T_ref = _duration(problem, _cvxpy_optimum(problem))
+    # capped at max L_c, the first span ends above max K_c: the second has no feasible point, the whole is solved
+    # capped just below max K_c, the second span starts where it must brake at once and would gain from a slower
+    # start (its multiplier is < 0, so its dual bounds no relaxation): the two spans merge
+    for cap, first in ((None, "split:PrimalInfeasible"), (K[c, 1] * (1 - 1e-5), f"split:merged at {c} (start")):
+        direct = DirectClarabelSocp(problem)
+        direct.cuts = np.array([0, c, problem.N])
+        if cap is not None:
+            direct.cut_value = direct.cut_value.copy()
+            direct.cut_value[c] = cap
+        out = direct.solve()
+        assert out.raw_status == "Solved" and direct.attempts[0].startswith(first)
+        assert not direct.attempts[-1].startswith("split:2 spans")
+        assert _duration(problem, direct.b.value) == pytest.approx(T_ref, rel=tol.FAST_PATH_DURATION_REL)
+
+
+@pytest.mark.skipif(not stage_exact.HAVE_NUMBA, reason="the split solve needs the exact sets (numba kernels)")
+def test_split_needs_a_reachability_limited_cut(monkeypatch) -> None:
+    """Slow velocity caps bind on the whole middle of the path: no cut there, so the problem is solved whole."""
+    _spans(monkeypatch)
+    robot = ct.Robot.arm6(velocity_limits=np.full(6, 0.05))
+    problem = ct.Problem(robot, ct.JointPath.random_waypoints(6, n_waypoints=6, seed=3), 400)
+    direct = DirectClarabelSocp(problem)
+    assert direct.intervals is not None
+    assert direct.parts == 1 and list(direct.cuts) == [0, problem.N]
+    assert direct.solve().raw_status == "Solved" and direct.attempts == ["direct:Solved"]

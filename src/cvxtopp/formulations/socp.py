@@ -116,6 +116,16 @@ FALLBACK_SETTINGS: dict[str, object] = {"tol_feas": 1e-7}
 SHORT_STEP_SETTINGS: dict[str, object] = {"tol_feas": 1e-7, "max_step_fraction": 0.9}
 #: the CVXPY model is the last resort only up to this N (its compile alone takes seconds beyond)
 CVXPY_FALLBACK_MAX_N = 20000
+#: the direct SOCP is solved in spans of at least this many stages (N // SPLIT_STAGES of them) when N allows two
+SPLIT_STAGES = 1000
+#: a split solve is accepted when its duration exceeds the spans' dual bound by at most this, relative
+SPLIT_GAP = 2e-7
+#: cut values are max X_c lowered by this relative amount, so that they lie inside the feasible set
+SPLIT_BACKOFF = 1e-9
+#: a cut needs this relative slack between the controllable and the reachable bound, max K_c ≥ (1 + ·)·max L_c
+SPLIT_SLACK = 1e-3
+#: a span's optimum reaches its end cap when b_c ≥ (1 − this)·cap; below, the cut is dropped (the spans merge)
+SPLIT_ACTIVE = 1e-5
 
 
 def point_bounds(
@@ -252,14 +262,12 @@ def _can_prune(problem: Problem) -> bool:
     return EXACT_PRUNE and stage_exact.HAVE_NUMBA and not problem.rows.has_sqrt
 
 
-def feasible_intervals(problem: Problem, data: StageData | None = None) -> np.ndarray | None:
-    """Intervals [lo_k, hi_k] (N+1, 2) that hold every feasible b_k of the whole problem, or None.
+def controllable_reachable(problem: Problem, data: StageData | None = None) -> tuple[np.ndarray, np.ndarray] | None:
+    """TOPP-RA's controllable and reachable sets K, L (each (N+1, 2)) of the linear rows, or None.
 
-    They are K_k ∩ L_k, TOPP-RA's controllable and reachable sets (Pham & Pham 2018), computed exactly by
-    the 2-variable stage LPs of :mod:`.stage_exact` (numba kernels, ≈ 5 ms at N = 10⁴), and widened by
-    :data:`PRUNE_MARGIN` relative. None when numba is missing, the rows have √b̂ terms, or a set is empty
-    (the solver then reports the infeasibility as usual). ``data`` is ``StageData.linear(problem)`` when the
-    caller has it already.
+    Computed exactly by the 2-variable stage LPs of :mod:`.stage_exact` (numba kernels, ≈ 5 ms at N = 10⁴;
+    Pham & Pham 2018). None when numba is missing, the rows have √b̂ terms, or K is empty somewhere.
+    ``data`` is ``StageData.linear(problem)`` when the caller has it already.
     """
     if not _can_prune(problem):
         return None
@@ -268,6 +276,21 @@ def feasible_intervals(problem: Problem, data: StageData | None = None) -> np.nd
     if bad >= 0:
         return None
     L, _, _ = solver.reachable_sets(problem.b_start)
+    return K, L
+
+
+def feasible_intervals(problem: Problem, data: StageData | None = None) -> np.ndarray | None:
+    """Intervals [lo_k, hi_k] (N+1, 2) that hold every feasible b_k of the whole problem, or None.
+
+    They are K_k ∩ L_k (:func:`controllable_reachable`), widened by :data:`PRUNE_MARGIN` relative. None when
+    the sets are not available or an intersection is empty (the solver then reports the infeasibility).
+    """
+    sets = controllable_reachable(problem, data)
+    return None if sets is None else _intersect(*sets)
+
+
+def _intersect(K: np.ndarray, L: np.ndarray) -> np.ndarray | None:
+    """K ∩ L widened by :data:`PRUNE_MARGIN` relative (see :func:`feasible_intervals`), or None if empty."""
     lo, hi = np.maximum(K[:, 0], L[:, 0]), np.minimum(K[:, 1], L[:, 1])
     if not (np.isfinite(lo).all() and np.isfinite(hi).all()):
         return None  # NaN past an empty reachable set
@@ -275,6 +298,26 @@ def feasible_intervals(problem: Problem, data: StageData | None = None) -> np.nd
     if (lo > hi + pad).any():
         return None
     return np.column_stack([np.maximum(lo - pad, 0.0), np.maximum(hi, lo) + pad])
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class _SpanData:
+    """Clarabel data of the direct SOCP over nodes i0…i1 (see :meth:`DirectClarabelSocp._assemble`).
+
+    ``cut_rows`` are the rows on b at cut nodes (the zero-cone row that fixes b at a span's start inside the
+    grid, the cap row at its end inside the grid); ``cut_relaxed`` is each one's right-hand side as the cap
+    b_c ≤ max X_c, which every feasible profile of the whole problem meets.
+    """
+
+    A: sp.csc_matrix
+    rhs: np.ndarray
+    q: np.ndarray
+    cones: list
+    beta_cols: np.ndarray
+    n_nonneg: int
+    factor: float
+    cut_rows: np.ndarray
+    cut_relaxed: np.ndarray
 
 
 class _BValue:
@@ -312,7 +355,14 @@ class DirectClarabelSocp:
     "Solved" it is repeated with other settings (see :meth:`solve`).
     """
 
-    def __init__(self, problem: Problem, options: dict[str, object] | None = None, *, exact_prune: bool = True) -> None:
+    def __init__(
+        self,
+        problem: Problem,
+        options: dict[str, object] | None = None,
+        *,
+        exact_prune: bool = True,
+        split: bool = True,
+    ) -> None:
         import clarabel
 
         self._clarabel = clarabel
@@ -344,7 +394,9 @@ class DirectClarabelSocp:
         # exact pruning (a relaxation with a certificate, see the class docstring): drop the row sides that stay
         # inside their bounds over stage k's polygon (its rows, b_k ∈ X_k, b_{k+1} ∈ X_{k+1})
         data = StageData.linear(problem) if exact_prune and _can_prune(problem) else None
-        X = feasible_intervals(problem, data) if data is not None else None
+        sets = controllable_reachable(problem, data) if data is not None else None
+        X = None if sets is None else _intersect(*sets)
+        self._sets = sets
         if X is not None:
             w_min, w_max, bad = stage_exact.row_ranges(data, X)
             if bad < 0:
@@ -358,33 +410,11 @@ class DirectClarabelSocp:
         self.rows_kept = int(keep_hi.sum() + keep_lo.sum())
         self.rows_total = 2 * N * r
 
-        ib, ie, idd = 0, N + 1, 2 * (N + 1)
-        nx = idd + N
-        rows_i: list[np.ndarray] = []
-        J: list[np.ndarray] = []
-        V: list[np.ndarray] = []
-        B: list[np.ndarray] = []
-        # zero cone: b_0, b_N and e_0 = ṡ_start, e_N = ṡ_end (with e_0 only ≤ √b_0 = 0 met to the feasibility
-        # tolerance ε, e_0 ≈ √ε would make the first interval look faster than it is)
-        rows_i.append(np.arange(4))
-        J.append(np.array([ib, ib + N, ie, ie + N]))
-        V.append(np.ones(4))
-        B.append(np.array([problem.b_start / sig[0], problem.b_end / sig[N], problem.sd_start / np.sqrt(sig[0]),
-                           problem.sd_end / np.sqrt(sig[N])]))  # fmt: skip
-        m = 4
         two_delta = 2.0 * problem.delta[:, None]
         F, G = rows.F, rows.G
-        P = (-F / two_delta + w0 * G) * sig[:-1, None]  # coefficient of β_k
-        Q = (F / two_delta + w1 * G) * sig[1:, None]  # coefficient of β_{k+1}
-        point = np.broadcast_to(np.arange(N)[:, None], F.shape)
-        for keep, sign, bound in ((keep_hi, 1.0, rows.hi), (keep_lo, -1.0, -rows.lo)):
-            k = point[keep]
-            ridx = m + np.arange(k.size)
-            rows_i += [ridx, ridx]
-            J += [ib + k, ib + k + 1]
-            V += [sign * P[keep], sign * Q[keep]]
-            B.append(bound[keep])
-            m += k.size
+        self._P = (-F / two_delta + w0 * G) * sig[:-1, None]  # coefficient of β_k
+        self._Q = (F / two_delta + w1 * G) * sig[1:, None]  # coefficient of β_{k+1}
+        self._keep = (keep_hi, keep_lo)
         cap = np.flatnonzero(np.isfinite(ub) & (ub <= implied * (1 + 1e-12)))
         cap = cap[(cap > 0) & (cap < N)]
         self._relaxed_caps = np.zeros(0, dtype=int)
@@ -392,51 +422,147 @@ class DirectClarabelSocp:
             # caps far above X_k cannot bind on the feasible set (see CAP_RELAX); _within_intervals certifies them
             far = X[cap, 1] < CAP_RELAX * ub[cap]
             self._relaxed_caps, cap = cap[far], cap[~far]
+        self._caps = cap
+        self.attempts: list[str] = []
+        self.parts = N // SPLIT_STAGES if split and X is not None else 1
+        self._full: _SpanData | None = None
+        self.split_gap = self.split_lower = float("nan")
+        self.notes: tuple[str, ...] = ()
+        self.cuts = np.array([0, N])
+        self.cut_value = np.zeros(N + 1)
+        if self.parts >= 2:
+            assert sets is not None
+            self._choose_cuts(*sets)
+        if len(self.cuts) < 3:
+            self.parts = 1
+            self._full = self._assemble(0, N)
+
+    @property
+    def rows_nonneg(self) -> int:
+        """Rows of the whole problem's nonnegative cone (limit rows and caps)."""
+        if self._full is None:
+            self._full = self._assemble(0, self.problem.N)
+        return self._full.n_nonneg
+
+    def _choose_cuts(self, K: np.ndarray, L: np.ndarray) -> None:
+        """Cut nodes for :meth:`_solve_split` (:attr:`cuts`) and the cap on b at each (:attr:`cut_value`).
+
+        A cut goes where reachability, not controllability, bounds b: max L_c < max K_c. Where the optimum rides
+        the acceleration limits there, b*_c = max L_c (no profile arrives faster), and the span after the cut
+        gains from every bit of its fixed start, so the start's multiplier is ≥ 0. That is typical, not certain
+        (the discrete problem need not have a pointwise-largest profile); :meth:`_solve_split` checks it and
+        merges the spans where it fails. Near each of the ``parts − 1`` equally spaced nominal cuts (± a quarter
+        span) the node with the largest relative slack (max K_c − max L_c)/max K_c is taken; a nominal cut with
+        slack below :data:`SPLIT_SLACK` nearby is dropped. The cap is max L_c lowered by :data:`SPLIT_BACKOFF`.
+        """
+        N = self.problem.N
+        k_hi, l_hi = K[:, 1], L[:, 1]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            slack = np.where(k_hi > 0, (k_hi - l_hi) / k_hi, 0.0)
+        window = max(1, N // self.parts // 4)
+        cuts = [0]
+        for j in range(1, self.parts):
+            near = np.arange(round(j * N / self.parts) - window, round(j * N / self.parts) + window + 1)
+            c = int(near[np.argmax(slack[near])])
+            if slack[c] >= SPLIT_SLACK and c > cuts[-1]:
+                cuts.append(c)
+        self.cuts = np.array([*cuts, N])
+        self.cut_value = np.maximum(l_hi, 0.0) * (1.0 - SPLIT_BACKOFF)
+
+    def _assemble(self, i0: int, i1: int, start: float = 0.0) -> _SpanData:
+        """Clarabel data of nodes i0…i1; the whole problem is (0, N).
+
+        A span that starts inside the grid fixes b there to ``start`` (the previous span's last value); one that
+        ends inside it caps b there by :attr:`cut_value`; e is free at both (only e ≤ √b). See
+        :meth:`_solve_split`. The objective is the span's share of the duration times ``factor``.
+        """
+        problem, sig, N = self.problem, self.sigma, self.problem.N
+        n = i1 - i0  # stages
+        ib, ie, idd = 0, n + 1, 2 * (n + 1)
+        nx = idd + n
+        rows_i: list[np.ndarray] = []
+        J: list[np.ndarray] = []
+        V: list[np.ndarray] = []
+        B: list[np.ndarray] = []
+        # zero cone: b_0, b_N and e_0 = ṡ_start, e_N = ṡ_end (with e_0 only ≤ √b_0 = 0 met to the feasibility
+        # tolerance ε, e_0 ≈ √ε would make the first interval look faster than it is)
+        fixed = [(ib, problem.b_start / sig[0])] if i0 == 0 else []
+        fixed += [(ib + n, problem.b_end / sig[N])] if i1 == N else []
+        fixed += [(ie, problem.sd_start / np.sqrt(sig[0]))] if i0 == 0 else []
+        fixed += [(ie + n, problem.sd_end / np.sqrt(sig[N]))] if i1 == N else []
+        cut_rows = [len(fixed)] if i0 > 0 else []
+        fixed += [(ib, start / sig[i0])] if i0 > 0 else []
+        m = len(fixed)
+        rows_i.append(np.arange(m))
+        J.append(np.array([col for col, _ in fixed], dtype=int))
+        V.append(np.ones(m))
+        B.append(np.array([value for _, value in fixed]))
+        n_zero = m
+        stages = slice(i0, i1)
+        P, Q = self._P[stages], self._Q[stages]
+        point = np.broadcast_to(np.arange(n)[:, None], P.shape)
+        rows = problem.rows
+        for keep, sign, bound in ((self._keep[0], 1.0, rows.hi), (self._keep[1], -1.0, -rows.lo)):
+            keep, bound = keep[stages], bound[stages]
+            k = point[keep]
+            ridx = m + np.arange(k.size)
+            rows_i += [ridx, ridx]
+            J += [ib + k, ib + k + 1]
+            V += [sign * P[keep], sign * Q[keep]]
+            B.append(bound[keep])
+            m += k.size
+        end = [i1] if i1 < N else []
+        cap = self._caps[(self._caps > i0) & (self._caps < i1)]
+        cut_rows += [m + cap.size] if end else []
+        value = np.concatenate([problem.b_upper[cap], self.cut_value[end]])
+        cap = np.concatenate([cap, end]).astype(int)
         rows_i.append(m + np.arange(cap.size))
-        J.append(ib + cap)
+        J.append(ib + cap - i0)
         V.append(np.ones(cap.size))
-        B.append(ub[cap] / sig[cap])
+        B.append(value / sig[cap])
         m += cap.size
-        n_nonneg = m - 4
+        n_nonneg = m - n_zero
         # rotated cones ε_k² ≤ β_k as (β+1, 2ε, β−1) ∈ SOC3 (Clarabel: s = b − A·x ∈ K)
-        k = np.arange(N + 1)
+        k = np.arange(n + 1)
         base = m + 3 * k
         rows_i += [base, base + 1, base + 2]
         J += [ib + k, ie + k, ib + k]
-        V += [-np.ones(N + 1), np.full(N + 1, -2.0), -np.ones(N + 1)]
-        B.append(np.tile([1.0, 0.0, -1.0], N + 1))
-        m += 3 * (N + 1)
+        V += [-np.ones(n + 1), np.full(n + 1, -2.0), -np.ones(n + 1)]
+        B.append(np.tile([1.0, 0.0, -1.0], n + 1))
+        m += 3 * (n + 1)
         # interval-time cones δ_k·y_k ≥ 1 as (δ + y, 2, δ − y) ∈ SOC3
-        root = np.sqrt(sig)
+        root = np.sqrt(sig[i0 : i1 + 1])
         rho = 1.0 / (root[:-1] + root[1:])
         c0, c1 = rho * root[:-1], rho * root[1:]
-        k = np.arange(N)
+        k = np.arange(n)
         base = m + 3 * k
         rows_i += [base, base, base, base + 2, base + 2, base + 2]
         J += [idd + k, ie + k, ie + k + 1, idd + k, ie + k, ie + k + 1]
-        V += [-np.ones(N), -c0, -c1, -np.ones(N), c0, c1]
-        B.append(np.tile([0.0, 2.0, 0.0], N))
-        m += 3 * N
+        V += [-np.ones(n), -c0, -c1, -np.ones(n), c0, c1]
+        B.append(np.tile([0.0, 2.0, 0.0], n))
+        m += 3 * n
         A = sp.csc_matrix((np.concatenate(V), (np.concatenate(rows_i), np.concatenate(J))), shape=(m, nx))
         rhs = np.concatenate(B)
         # objective Σ 2Δ_k ρ_k δ_k, scaled to OBJECTIVE_SCALE at δ = 1 (b = σ), so that it is O(10) and
         # Clarabel's absolute gap is a relative one too (tiny motions have T ~ 1e-3 s)
         q = np.zeros(nx)
-        q[idd:] = 2.0 * problem.delta * rho
-        q *= OBJECTIVE_SCALE / max(float(q.sum()), 1e-300)
+        q[idd:] = 2.0 * problem.delta[stages] * rho
+        factor = OBJECTIVE_SCALE / max(float(q.sum()), 1e-300)
+        q *= factor
         # Rows and columns stay in assembly order, with all limit rows and caps in one nonnegative cone: Clarabel
         # orders the KKT system itself (AMD), and one cone object instead of one per stage is cheaper to set up
         # and to loop over (UR5, N = 10⁴: −3 to −7 % Clarabel CPU time against per-stage cones interleaved by stage).
-        self.A, self.rhs, self.q = A, rhs, q
-        self.beta_cols = np.arange(ib, ib + N + 1)
-        self.P = sp.csc_matrix((nx, nx))
+        clarabel = self._clarabel
         soc = clarabel.SecondOrderConeT(3)
-        cones: list[object] = [clarabel.ZeroConeT(4)]
+        cones: list[object] = [clarabel.ZeroConeT(n_zero)] if n_zero else []
         if n_nonneg:
             cones.append(clarabel.NonnegativeConeT(n_nonneg))
-        self.cones = cones + [soc] * (2 * N + 1)
-        self.rows_nonneg = n_nonneg
-        self.attempts: list[str] = []
+        cones += [soc] * (2 * n + 1)
+        at = [c for c in (i0, i1) if 0 < c < N]
+        relaxed = self.intervals[at, 1] / sig[at] if at else np.zeros(0)
+        return _SpanData(
+            A, rhs, q, cones, np.arange(ib, ib + n + 1), n_nonneg, factor, np.array(cut_rows, dtype=int), relaxed
+        )
 
     def _settings(self, base: dict[str, object]) -> object:
         settings = self._clarabel.DefaultSettings()
@@ -447,8 +573,12 @@ class DirectClarabelSocp:
 
     def _attempt(self, base: dict[str, object]) -> tuple[SolveOutcome, np.ndarray | None]:
         t0 = time.perf_counter()
+        if self._full is None:
+            self._full = self._assemble(0, self.problem.N)
+        d = self._full
         try:
-            solver = self._clarabel.DefaultSolver(self.P, self.q, self.A, self.rhs, self.cones, self._settings(base))
+            P = sp.csc_matrix((d.q.size, d.q.size))
+            solver = self._clarabel.DefaultSolver(P, d.q, d.A, d.rhs, d.cones, self._settings(base))
             sol = solver.solve()
         except (ValueError, RuntimeError, TypeError, AttributeError) as exc:  # bad option or data
             return SolveOutcome(cp.SOLVER_ERROR, str(exc), 0, time.perf_counter() - t0), None
@@ -456,7 +586,7 @@ class DirectClarabelSocp:
         status = CLARABEL_STATUS.get(raw, cp.SOLVER_ERROR)
         self.attempts.append(f"direct:{raw}")
         x = np.asarray(sol.x, dtype=float)
-        b = x[self.beta_cols] * self.sigma if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) else None
+        b = x[d.beta_cols] * self.sigma if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) else None
         return SolveOutcome(status, raw, int(sol.iterations), time.perf_counter() - t0), b
 
     def _cvxpy_attempt(self) -> tuple[SolveOutcome, np.ndarray | None]:
@@ -475,6 +605,12 @@ class DirectClarabelSocp:
         (:data:`SHORT_STEP_SETTINGS`), then (N ≤ :data:`CVXPY_FALLBACK_MAX_N`) the CVXPY model. The first
         "Solved" outcome wins, else the last one with a solution; iterations and seconds add up.
         """
+        seconds, iters = 0.0, 0
+        if self.parts >= 2:
+            split = self._solve_split()
+            if isinstance(split, SolveOutcome) and split.ok:
+                return split
+            seconds, iters = split.seconds, split.iterations
         steps = [
             lambda: self._attempt(DIRECT_SETTINGS),
             lambda: self._attempt(FALLBACK_SETTINGS),
@@ -483,7 +619,6 @@ class DirectClarabelSocp:
         if self.problem.N <= CVXPY_FALLBACK_MAX_N:
             steps.append(self._cvxpy_attempt)
         best: tuple[SolveOutcome, np.ndarray | None] | None = None
-        seconds, iters = 0.0, 0
         for i, step in enumerate(steps):
             out, b = step()
             seconds, iters = seconds + out.seconds, iters + out.iterations
@@ -505,6 +640,87 @@ class DirectClarabelSocp:
             b = full.b.value
         self.b.value = b
         return SolveOutcome(out.status, out.raw_status, iters, seconds)
+
+    def _solve_split(self) -> SolveOutcome:
+        """Solve the problem span by span between the :attr:`cuts`, with a certificate of optimality.
+
+        Spans are solved in order. A span ends with the cap b_c ≤ :attr:`cut_value` at its last node c and the
+        next span starts with b_c fixed to the value the first one reached, so the joined profile is one
+        profile of the whole problem (polished to its rows exactly like the whole solve's) with duration T ≥ T*.
+        The lower bound: replace the fixed start and the end cap by the cap b_c ≤ max X_c, which every feasible
+        profile meets (:func:`feasible_intervals`). Each span's problem becomes a relaxation of the whole problem
+        restricted to the span's stages, and the durations of the spans add up; its dual solution z stays
+        dual-feasible for that relaxation when the multiplier of the fixed start is ≥ 0 (the span gains from a
+        larger start, as it does at a reachability-limited cut), and −(b_relaxed · z) is then a lower bound on
+        the span's share of T* (weak duality). Their sum D ≤ T*. The result is accepted when T − D ≤
+        :data:`SPLIT_GAP`·T, which bounds its excess over the optimum; otherwise (a span not "Solved", a start
+        multiplier < 0, a failed polish or a wider gap) :meth:`solve` solves the whole problem, and the spans'
+        time and iterations count.
+
+        Why it pays: Clarabel's time per iteration grows 15-17× for 10× N once the KKT system leaves the L2
+        cache (UR5: N = 1000 fits, N = 10⁴ does not); spans of about :data:`SPLIT_STAGES` stay in it.
+        """
+        problem, N = self.problem, self.problem.N
+        b = np.zeros(N + 1)
+        seconds, iters = 0.0, 0
+        settings = self._settings(DIRECT_SETTINGS)
+        cuts, lows = [int(c) for c in self.cuts], []  # lows[j]: the lower bound of span j
+        j = 0
+        while j < len(cuts) - 1:
+            i0, i1 = cuts[j], cuts[j + 1]
+            t0 = time.perf_counter()
+            d = self._assemble(i0, i1, start=float(b[i0]))
+            try:
+                P = sp.csc_matrix((d.q.size, d.q.size))
+                sol = self._clarabel.DefaultSolver(P, d.q, d.A, d.rhs, d.cones, settings).solve()
+            except (ValueError, RuntimeError, TypeError, AttributeError) as exc:
+                return SolveOutcome(cp.SOLVER_ERROR, str(exc), iters, seconds + time.perf_counter() - t0)
+            iters += int(sol.iterations)
+            raw, z = str(sol.status), np.asarray(sol.z, dtype=float)
+            if raw != "Solved":
+                self.attempts.append(f"split:{raw} in stages {i0}-{i1}")
+                return SolveOutcome(cp.SOLVER_ERROR, raw, iters, seconds + time.perf_counter() - t0)
+            span = np.maximum(np.asarray(sol.x, dtype=float)[d.beta_cols] * self.sigma[i0 : i1 + 1], 0.0)
+            seconds += time.perf_counter() - t0
+            if i0 > 0 and z[d.cut_rows[0]] < 0.0:
+                # the span would gain from a smaller start: cut i0 is not where b* = max L; merge with the span before
+                del cuts[j]
+                lows.pop()
+                j -= 1
+                self.attempts.append(f"split:merged at {i0} (start multiplier < 0)")
+                continue
+            if i1 < N and span[-1] < self.cut_value[i1] * (1.0 - SPLIT_ACTIVE):
+                # the optimum of this span stays below the cap at i1: merge with the span after
+                del cuts[j + 1]
+                self.attempts.append(f"split:merged at {i1} (cap not reached)")
+                continue
+            rhs = d.rhs.copy()
+            rhs[d.cut_rows] = d.cut_relaxed
+            lows.append(-float(rhs @ z) / d.factor)
+            b[i0 + 1 : i1 + 1] = span[1:]
+            j += 1
+        self.cuts = np.array(cuts)
+        lower = float(sum(lows))
+        t0 = time.perf_counter()
+        b[0], b[-1] = problem.b_start, problem.b_end
+        b, _, ok = polish(problem, b)
+        duration = float(np.sum(2.0 * problem.delta / (np.sqrt(b[:-1]) + np.sqrt(b[1:]))))
+        gap = (duration - lower) / duration if ok and np.isfinite(duration) else np.inf
+        seconds += time.perf_counter() - t0
+        self.split_gap, self.split_lower = gap, lower
+        if gap > SPLIT_GAP:
+            self.attempts.append(f"split gap {gap:.2g}")
+            log.info(
+                "socp/CLARABEL direct: %d spans, gap %.2g > %g; solving the whole problem",
+                len(cuts) - 1,
+                gap,
+                SPLIT_GAP,
+            )
+            return SolveOutcome(cp.SOLVER_ERROR, "split gap", iters, seconds)
+        self.attempts.append(f"split:{len(cuts) - 1} spans, gap {gap:.2g}")
+        self.notes = (f"solved in {len(cuts) - 1} spans; certified within {gap:.1g}·T of the optimum",)
+        self.b.value = b
+        return SolveOutcome(cp.OPTIMAL, "Solved", iters, seconds)
 
     def _within_intervals(self, b: np.ndarray) -> bool:
         """The certificate: b (N+1,) lies in X and meets the rows only the exact pruning dropped.
@@ -555,13 +771,14 @@ class SocpModel:
         N, _ = rows.F.shape
         options = dict(solver_options or {})
         backend = str(options.pop("socp_backend", "direct"))
+        split = bool(options.pop("socp_split", True))
         self.alpha: cp.Parameter | None = None
         self.beta: cp.Parameter | None = None
         self.solver = solver
         if backend == "direct" and solver == "CLARABEL" and max_jump is None and not rows.has_sqrt:
             # fast path: Clarabel data assembled directly (scaled, pruned); see DirectClarabelSocp
             t0 = time.perf_counter()
-            self._solve = DirectClarabelSocp(problem, options)  # type: ignore[assignment]
+            self._solve = DirectClarabelSocp(problem, options, split=split)  # type: ignore[assignment]
             self.b = self._solve.b  # type: ignore[assignment]
             self.cvx = None
             self.build_time_s = time.perf_counter() - t0
@@ -692,7 +909,7 @@ class SocpModel:
                 out.iterations,
                 out.seconds,
                 (),
-                (),
+                tuple(getattr(self._solve, "notes", ())),
             )
         # Start from the optimum without viscous friction, then iterate tangents.
         # (the same Problem with its √b̂ coefficients zeroed: no second pinocchio pass in a formulation)
