@@ -438,7 +438,7 @@ def test_split_solve_is_certified_against_the_cvxpy_optimum(monkeypatch, arm6_sp
     T = _duration(problem, split.b.value)
     assert T - split.split_lower <= socp.SPLIT_GAP * T
     assert T == pytest.approx(T_ref, rel=tol.FAST_PATH_DURATION_REL)
-    assert metrics.grid_violation(problem, ct.Profile.from_b(problem.s, split.b.value)) <= tol.GRID_VIOLATION
+    assert metrics.grid_violation(problem, ct.Profile.from_b(problem.s, split.b.value)) <= 1e-12  # polished
     assert np.all(split.b.value <= problem.b_upper)
     whole = DirectClarabelSocp(problem, split=False)
     assert whole.solve().raw_status == "Solved" and whole.attempts == ["direct:Solved"]
@@ -451,33 +451,93 @@ def test_split_solve_is_certified_against_the_cvxpy_optimum(monkeypatch, arm6_sp
 
 @pytest.mark.skipif(not stage_exact.HAVE_NUMBA, reason="the split solve needs the exact sets (numba kernels)")
 def test_split_without_certificate_solves_the_whole_problem(monkeypatch, arm6_split) -> None:
-    """A gap above SPLIT_GAP is no certificate: the whole problem is solved, and the spans' iterations count."""
+    """A gap above SPLIT_GAP, or a polish that fails, is no certificate: the whole problem is solved."""
     import cvxtopp.formulations.socp as socp
 
     _spans(monkeypatch)
     whole = DirectClarabelSocp(arm6_split, split=False)
     reference = whole.solve()
-    monkeypatch.setattr(socp, "SPLIT_GAP", -1.0)
+    accepted = DirectClarabelSocp(arm6_split)
+    accepted.solve()
+    gap = accepted.split_gap
+    assert 0.0 < gap <= socp.SPLIT_GAP
+    for threshold, polish_ok in ((0.5 * gap, True), (2.0 * gap, False)):
+        monkeypatch.setattr(socp, "SPLIT_GAP", threshold)
+        if not polish_ok:
+            monkeypatch.setattr(socp, "polish", lambda problem, b: (b, float("inf"), False))
+        direct = DirectClarabelSocp(arm6_split)
+        out = direct.solve()
+        assert direct.attempts[-2].startswith("split gap") and direct.attempts[-1] == "direct:Solved"
+        assert polish_ok or np.isinf(direct.split_gap)
+        np.testing.assert_array_equal(direct.b.value, whole.b.value)  # the same whole problem, assembled lazily
+        assert out.iterations > reference.iterations and out.seconds > 0.0
+    monkeypatch.undo()
+    _spans(monkeypatch)
+    monkeypatch.setattr(socp, "SPLIT_GAP", 2.0 * gap)
     direct = DirectClarabelSocp(arm6_split)
-    out = direct.solve()
-    assert direct.attempts[-2].startswith("split gap") and direct.attempts[-1] == "direct:Solved"
-    np.testing.assert_array_equal(direct.b.value, whole.b.value)  # the same whole problem, assembled lazily
-    assert out.iterations > reference.iterations and out.seconds > 0.0
+    direct.solve()
+    assert direct.attempts[-1].startswith("split:") and direct.split_gap == gap  # deterministic
 
 
 @pytest.mark.skipif(not stage_exact.HAVE_NUMBA, reason="the split solve needs the exact sets (numba kernels)")
-def test_split_merges_spans_until_one_is_left(monkeypatch, arm6_split) -> None:
-    """No span reaches its cap (forced): the cuts merge away, and the last span is the whole problem."""
+def test_split_merges_a_bounded_number_of_times(monkeypatch, arm6_split) -> None:
+    """No span reaches its cap (forced): two merges, then the whole problem; the bound stays a lower bound."""
     import cvxtopp.formulations.socp as socp
 
     _spans(monkeypatch)
     monkeypatch.setattr(socp, "SPLIT_ACTIVE", -1.0)
     direct = DirectClarabelSocp(arm6_split)
+    assert len(direct.cuts) == 5  # three nominal cuts with slack
     out = direct.solve()
-    assert direct.attempts[-1].startswith("split:1 spans") and list(direct.cuts) == [0, arm6_split.N]
-    assert out.raw_status == "Solved"
+    merged = [a for a in direct.attempts if "merged" in a]
+    assert len(merged) == 2 and direct.attempts[-2].startswith("split:too many merges")
+    assert direct.attempts[-1] == "direct:Solved" and out.raw_status == "Solved" and direct.parts == 1
     T_ref = _duration(arm6_split, _cvxpy_optimum(arm6_split))
     assert _duration(arm6_split, direct.b.value) == pytest.approx(T_ref, rel=tol.FAST_PATH_DURATION_REL)
+    before = len(direct.attempts)
+    direct.solve()  # a second call does not split again
+    assert direct.attempts[before:] == ["direct:Solved"]
+
+
+@pytest.mark.skipif(not stage_exact.HAVE_NUMBA, reason="the split solve needs the exact sets (numba kernels)")
+def test_split_with_a_cap_below_the_optimum_is_refused(monkeypatch, arm6_split) -> None:
+    """A cap 0.1 % under b*_c makes the joined profile slower than optimal: the dual bound exposes it."""
+    _spans(monkeypatch)
+    problem = arm6_split
+    T_ref = _duration(problem, _cvxpy_optimum(problem))
+    good = DirectClarabelSocp(problem)
+    good.solve()
+    c = int(good.cuts[1])  # a cut the accepted split used: b*_c = max L_c
+    direct = DirectClarabelSocp(problem)
+    direct.cuts = np.array([0, c, problem.N])
+    direct.cut_value = direct.cut_value.copy()
+    direct.cut_value[c] *= 0.999
+    direct.solve()
+    assert direct.split_gap > 1e-6 and direct.split_lower <= T_ref * (1 + 1e-8)
+    assert direct.attempts[-2].startswith("split gap") and direct.attempts[-1] == "direct:Solved"
+    assert _duration(problem, direct.b.value) == pytest.approx(T_ref, rel=tol.FAST_PATH_DURATION_REL)
+
+
+@pytest.mark.skipif(not stage_exact.HAVE_NUMBA, reason="the split solve needs the exact sets (numba kernels)")
+def test_split_span_data_fix_the_start_and_cap_the_end(monkeypatch, arm6_split) -> None:
+    """An inner span's rows on b at its cuts: one +1 each on its first/last β, and their relaxed bounds."""
+    _spans(monkeypatch)
+    direct = DirectClarabelSocp(arm6_split)
+    i0, i1 = int(direct.cuts[1]), int(direct.cuts[2])
+    d = direct._assemble(i0, i1, start=0.5)
+    assert d.cut_rows.size == 2
+    rows = d.A.tocsr()[d.cut_rows].toarray()
+    n = i1 - i0
+    np.testing.assert_array_equal(np.flatnonzero(rows[0]), [d.beta_cols[0]])
+    np.testing.assert_array_equal(np.flatnonzero(rows[1]), [d.beta_cols[n]])
+    assert rows[0, d.beta_cols[0]] == rows[1, d.beta_cols[n]] == 1.0
+    sig = direct.sigma
+    np.testing.assert_allclose(d.rhs[d.cut_rows], [0.5 / sig[i0], direct.cut_value[i1] / sig[i1]], rtol=1e-15)
+    np.testing.assert_allclose(d.cut_relaxed, direct.intervals[[i0, i1], 1] / sig[[i0, i1]], rtol=1e-15)
+    zero = 1  # the start row is the span's only zero-cone row; the end cap is the nonnegative cone's last row
+    assert d.cut_rows[0] == zero - 1 and d.cut_rows[1] == zero + d.n_nonneg - 1
+    inner = direct.cuts[1:-1]
+    assert np.all(direct.cut_value[inner] <= direct.intervals[inner, 1])  # reachability binds at the cuts
 
 
 @pytest.mark.skipif(not stage_exact.HAVE_NUMBA, reason="the split solve needs the exact sets (numba kernels)")
@@ -502,6 +562,7 @@ def test_split_cut_on_a_deceleration_arc_is_not_trusted(monkeypatch, arm6_split)
         out = direct.solve()
         assert out.raw_status == "Solved" and direct.attempts[0].startswith(first)
         assert not direct.attempts[-1].startswith("split:2 spans")
+        assert np.isnan(direct.split_lower) or direct.split_lower <= T_ref * (1 + 1e-8)
         assert _duration(problem, direct.b.value) == pytest.approx(T_ref, rel=tol.FAST_PATH_DURATION_REL)
 
 

@@ -120,7 +120,7 @@ CVXPY_FALLBACK_MAX_N = 20000
 SPLIT_STAGES = 1000
 #: a split solve is accepted when its duration exceeds the spans' dual bound by at most this, relative
 SPLIT_GAP = 2e-7
-#: cut values are max X_c lowered by this relative amount, so that they lie inside the feasible set
+#: the cap at a cut is max L_c lowered by this relative amount, so that it lies inside the feasible set
 SPLIT_BACKOFF = 1e-9
 #: a cut needs this relative slack between the controllable and the reachable bound, max K_c ≥ (1 + ·)·max L_c
 SPLIT_SLACK = 1e-3
@@ -350,6 +350,11 @@ class DirectClarabelSocp:
       as they save); the problem without them is a relaxation, and its optimum is the full problem's
       optimum whenever it lies in X, which :meth:`solve` checks. On UR5 this keeps 2.6 of the 12 row sides
       per stage (the box test keeps 5.8).
+
+    * for N ≥ 2·:data:`SPLIT_STAGES` (and the sets K, L), the problem is solved in spans between cuts where
+      reachability bounds b, and the joined profile is accepted only with a certificate: its duration is within
+      :data:`SPLIT_GAP` of a lower bound from the spans' duals (:meth:`_solve_split`). Clarabel's time per
+      iteration grows 15-17× for 10× N once the KKT system leaves the L2 cache; the spans stay in it.
 
     ``solve()`` returns a :class:`SolveOutcome` with Clarabel's raw status; when the first attempt is not
     "Solved" it is repeated with other settings (see :meth:`solve`).
@@ -608,9 +613,10 @@ class DirectClarabelSocp:
         seconds, iters = 0.0, 0
         if self.parts >= 2:
             split = self._solve_split()
-            if isinstance(split, SolveOutcome) and split.ok:
+            if split.ok:
                 return split
             seconds, iters = split.seconds, split.iterations
+            self.parts = 1  # a second solve() goes straight to the whole problem
         steps = [
             lambda: self._attempt(DIRECT_SETTINGS),
             lambda: self._attempt(FALLBACK_SETTINGS),
@@ -652,10 +658,14 @@ class DirectClarabelSocp:
         restricted to the span's stages, and the durations of the spans add up; its dual solution z stays
         dual-feasible for that relaxation when the multiplier of the fixed start is ≥ 0 (the span gains from a
         larger start, as it does at a reachability-limited cut), and −(b_relaxed · z) is then a lower bound on
-        the span's share of T* (weak duality). Their sum D ≤ T*. The result is accepted when T − D ≤
-        :data:`SPLIT_GAP`·T, which bounds its excess over the optimum; otherwise (a span not "Solved", a start
-        multiplier < 0, a failed polish or a wider gap) :meth:`solve` solves the whole problem, and the spans'
-        time and iterations count.
+        the span's share of T* (weak duality: q·x = r·x − z·(b − s) ≥ r·x − b·z for every feasible x, with the
+        dual residual r = Aᵀz + q, which the solver makes ≈ 0; the term |r·x̂| at the span's solution is
+        subtracted as well, so the bound holds to first order in r). Their sum D ≤ T*. The result is accepted when
+        |T − D| ≤ :data:`SPLIT_GAP`·T, which bounds its excess over the optimum (a D above T would be a wrong
+        bound). A span that ends below its cap or starts with a multiplier < 0 is merged with its neighbour and
+        re-solved (at most a quarter of the cuts, at least 2); otherwise (a span not "Solved", more merges, a
+        failed polish or a wider gap) :meth:`solve` solves the whole problem, and the spans' time and iterations
+        count.
 
         Why it pays: Clarabel's time per iteration grows 15-17× for 10× N once the KKT system leaves the L2
         cache (UR5: N = 1000 fits, N = 10⁴ does not); spans of about :data:`SPLIT_STAGES` stay in it.
@@ -665,6 +675,7 @@ class DirectClarabelSocp:
         seconds, iters = 0.0, 0
         settings = self._settings(DIRECT_SETTINGS)
         cuts, lows = [int(c) for c in self.cuts], []  # lows[j]: the lower bound of span j
+        merges_left = max(2, (len(cuts) - 1) // 4)
         j = 0
         while j < len(cuts) - 1:
             i0, i1 = cuts[j], cuts[j + 1]
@@ -682,21 +693,29 @@ class DirectClarabelSocp:
                 return SolveOutcome(cp.SOLVER_ERROR, raw, iters, seconds + time.perf_counter() - t0)
             span = np.maximum(np.asarray(sol.x, dtype=float)[d.beta_cols] * self.sigma[i0 : i1 + 1], 0.0)
             seconds += time.perf_counter() - t0
-            if i0 > 0 and z[d.cut_rows[0]] < 0.0:
+            start_negative = i0 > 0 and z[d.cut_rows[0]] < 0.0
+            below_cap = i1 < N and span[-1] < self.cut_value[i1] * (1.0 - SPLIT_ACTIVE)
+            if (start_negative or below_cap) and merges_left == 0:
+                self.attempts.append(f"split:too many merges at {i0}-{i1}")
+                return SolveOutcome(cp.SOLVER_ERROR, "split merges", iters, seconds)
+            merges_left -= int(start_negative or below_cap)
+            if start_negative:
                 # the span would gain from a smaller start: cut i0 is not where b* = max L; merge with the span before
                 del cuts[j]
                 lows.pop()
                 j -= 1
                 self.attempts.append(f"split:merged at {i0} (start multiplier < 0)")
                 continue
-            if i1 < N and span[-1] < self.cut_value[i1] * (1.0 - SPLIT_ACTIVE):
+            if below_cap:
                 # the optimum of this span stays below the cap at i1: merge with the span after
                 del cuts[j + 1]
                 self.attempts.append(f"split:merged at {i1} (cap not reached)")
                 continue
             rhs = d.rhs.copy()
             rhs[d.cut_rows] = d.cut_relaxed
-            lows.append(-float(rhs @ z) / d.factor)
+            x = np.asarray(sol.x, dtype=float)
+            residual = float(abs((d.A.T @ z + d.q) @ x))
+            lows.append((-float(rhs @ z) - residual) / d.factor)
             b[i0 + 1 : i1 + 1] = span[1:]
             j += 1
         self.cuts = np.array(cuts)
@@ -708,7 +727,7 @@ class DirectClarabelSocp:
         gap = (duration - lower) / duration if ok and np.isfinite(duration) else np.inf
         seconds += time.perf_counter() - t0
         self.split_gap, self.split_lower = gap, lower
-        if gap > SPLIT_GAP:
+        if not -SPLIT_GAP <= gap <= SPLIT_GAP:  # also NaN
             self.attempts.append(f"split gap {gap:.2g}")
             log.info(
                 "socp/CLARABEL direct: %d spans, gap %.2g > %g; solving the whole problem",
