@@ -300,6 +300,8 @@ iteration counts are exact, times are best-of-3 wall or CPU time in one process,
 | objective scaled to 30 instead of 10 (60 problems: 849 → 820 iterations) | 12 → 12 | 16 → 15 |
 | one nonnegative cone for all limit rows, assembly order (no interleaving) | Clarabel CPU −1.5 to −5 % | −3 to −7 % |
 | end to end, 8 peer runs after these two (the first two not round-robin) | 31.6–35.8 ms | 436–509 ms |
+| solve in spans of ≈ 1000 stages, certified (below); Clarabel iterations | 12 (one span) | 15 → 86 in 7 spans |
+| … end to end (best of 3 in one process; the peer tables) | unchanged | 443 → 333 ms; 322 ms |
 
 The exact pruning solves a relaxation (the rows that only the polygon test over K ∩ L drops are left out,
 and so are the bounds b ∈ K ∩ L, which cost more iterations than the rows they save) and accepts its optimum
@@ -307,10 +309,31 @@ only with a certificate: it lies in K ∩ L and meets the dropped rows (else the
 test problems it never was). Durations: within 4e-8 of the previous build on 76 problems (UR5, arm6 with and
 without velocity limits, N = 100/1000/300-midpoint, 6 seeds). At N = 30000 with velocity caps (arm6) the first
 attempt takes 35 iterations instead of 25 without equilibration (still "Solved", T within 1.2e-8).
-The exponent target (≤ 1.15) is met or missed by noise: 1.147, 1.181, 1.175 in three runs (best of 5, 5, 10)
-before the last two levers; 1.109, 1.153, 1.135, 1.168, 1.150, 1.149, 1.171, 1.182 in eight runs after them
-(best of 10; median 1.152). The N = 10⁴ time varies by up to 15 % between processes while the best of 10 within a
-process is stable, so one run's exponent is uncertain by about ±0.03.
+The exponent (target ≤ 1.15) was 1.147, 1.181, 1.175 in three runs before the cone and objective levers and
+1.109-1.182 (median 1.152) in eight runs after them: Clarabel's time per iteration grows 15-17× for 10× N once the
+KKT system leaves the L2 cache. Solving in spans removes that: 1.005 and 1.000 in two peer runs (322 ms at N =
+10⁴) before the spans' tolerance was tightened to 3e-8; the table above is a later run.
+
+**Spans.** For N ≥ 2000 the direct SOCP is solved as N // 1000 spans. A cut goes near each nominal position (± a
+quarter span) where reachability, not controllability, bounds b (max L_c < max K_c by ≥ 1e-3 relative): there the
+optimum usually rides the acceleration limits, b*_c = max L_c. The spans are solved in order: each ends with the
+cap b_c ≤ max L_c and the next starts with b fixed to the value reached, so the joined profile is one feasible
+profile (polished like the whole solve's), T ≥ T*. Relaxing the start and end rows of each span to b_c ≤ max K_c ∩
+L_c (which every feasible profile meets) makes each span's problem a relaxation of the whole one restricted to its
+stages; its Clarabel dual stays feasible for that relaxation when the start's multiplier is ≥ 0, and the duals'
+objectives add up to a lower bound D ≤ T* (weak duality, to first order in the dual residual, whose term at each
+span's solution is subtracted). The split is accepted only when |T − D| ≤ 2e-7·T. A span that ends below its cap
+(the optimum there is not at max L_c, which the discrete problem does not guarantee) or starts with a negative
+multiplier is merged with its neighbour (at most a quarter of the cuts, at least 2); more merges, a wider gap, a
+span not "Solved" or a failed polish solve the whole problem, with the spans' time and iterations counted. A
+reviewer checked the bound numerically on ≈ 80 more arm6 problems (both schemes, velocity/acceleration limits,
+ṡ_start > 0): it never exceeded T*. On 54 problems (UR5, UR5 with velocity caps of 1.5 rad/s, arm6; both schemes;
+seeds 1-3; N = 2000, 5000, 10⁴) 40 were split and every split was certified (gap 4.5e-10 to 8e-8 with the spans'
+relative gap tolerance of 3e-8; 6 merged a span first), durations within 2.8e-8 of the whole solve, and no whole
+solve was needed after a split; 14 velocity-capped problems had no cut and were solved whole at no extra cost. N =
+3e4: 20 spans, 1.45 s, gap 3e-8; N = 10⁵: 57 spans, 5.1 s and 0.45 GB peak RSS (whole: 8.2 s, 1.03 GB), gap 6e-8,
+T within 4e-8 of the whole solve's. Spans of 300, 500, 700, 1500 stages at N = 10⁴: 310-342 ms against 334 ms for
+1000 (noise level); 1000 keeps N = 1000 one span.
 
 **Tried and not kept** (same set of problems): Clarabel's ``max_step_fraction`` 0.995/0.999 (0 to +2
 iterations); scaling β, ε or δ (Clarabel's path is invariant to column scaling: identical iteration counts);
@@ -346,8 +369,7 @@ vector operations cost the same per element at both sizes (0.45 ns), but random 
 (1.8 → 3.6 ns) once the arrays leave the 2 MiB L2 cache, and the AMD-ordered factorisation, solves and KKT
 updates are such gathers (a profile at N = 10⁴ spreads the time evenly over Clarabel's factorisation,
 solves, cone updates and residuals: it is memory-bound everywhere). Clarabel offers no ordering option;
-only a smaller KKT helps, and the cone rows (6 per stage, with 3 variables and ≈ 2.6 limit rows) are now
-most of it.
+only a smaller KKT helps, which is what the spans give it.
 """
 
 RATIOS = (

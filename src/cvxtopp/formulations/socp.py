@@ -120,6 +120,10 @@ CVXPY_FALLBACK_MAX_N = 20000
 SPLIT_STAGES = 1000
 #: a split solve is accepted when its duration exceeds the spans' dual bound by at most this, relative
 SPLIT_GAP = 2e-7
+#: Clarabel settings of the spans: the direct settings with a relative gap of 3e-8, so that the sum of the spans'
+#: gaps and dual residuals stays well inside SPLIT_GAP (UR5, N = 10⁵, 57 spans: gap 1.7e-7 → 5.9e-8 for 639 → 655
+#: iterations; N = 10⁴: 5.5e-8 → 1.6e-8 for 86 → 89)
+SPLIT_SETTINGS: dict[str, object] = {**DIRECT_SETTINGS, "tol_gap_abs": 3e-8, "tol_gap_rel": 3e-8}
 #: the cap at a cut is max L_c lowered by this relative amount, so that it lies inside the feasible set
 SPLIT_BACKOFF = 1e-9
 #: a cut needs this relative slack between the controllable and the reachable bound, max K_c ≥ (1 + ·)·max L_c
@@ -673,7 +677,7 @@ class DirectClarabelSocp:
         problem, N = self.problem, self.problem.N
         b = np.zeros(N + 1)
         seconds, iters = 0.0, 0
-        settings = self._settings(DIRECT_SETTINGS)
+        settings = self._settings(SPLIT_SETTINGS)
         cuts, lows = [int(c) for c in self.cuts], []  # lows[j]: the lower bound of span j
         merges_left = max(2, (len(cuts) - 1) // 4)
         j = 0
