@@ -315,25 +315,27 @@ KKT system leaves the L2 cache. Solving in spans removes that: 1.005 and 1.000 i
 10⁴) before the spans' tolerance was tightened to 3e-8; the table above is a later run.
 
 **Spans.** For N ≥ 2000 the direct SOCP is solved as N // 1000 spans. A cut goes near each nominal position (± a
-quarter span) where reachability, not controllability, bounds b (max L_c < max K_c by ≥ 1e-3 relative): there the
-optimum usually rides the acceleration limits, b*_c = max L_c. The spans are solved in order: each ends with the
-cap b_c ≤ max L_c and the next starts with b fixed to the value reached, so the joined profile is one feasible
-profile (polished like the whole solve's), T ≥ T*. Relaxing the start and end rows of each span to b_c ≤ max K_c ∩
-L_c (which every feasible profile meets) makes each span's problem a relaxation of the whole one restricted to its
-stages; its Clarabel dual stays feasible for that relaxation when the start's multiplier is ≥ 0, and the duals'
-objectives add up to a lower bound D ≤ T* (weak duality, to first order in the dual residual, whose term at each
-span's solution is subtracted). The split is accepted only when |T − D| ≤ 2e-7·T. A span that ends below its cap
-(the optimum there is not at max L_c, which the discrete problem does not guarantee) or starts with a negative
-multiplier is merged with its neighbour (at most a quarter of the cuts, at least 2); more merges, a wider gap, a
-span not "Solved" or a failed polish solve the whole problem, with the spans' time and iterations counted. A
-reviewer checked the bound numerically on ≈ 80 more arm6 problems (both schemes, velocity/acceleration limits,
-ṡ_start > 0): it never exceeded T*. On 54 problems (UR5, UR5 with velocity caps of 1.5 rad/s, arm6; both schemes;
-seeds 1-3; N = 2000, 5000, 10⁴) 40 were split and every split was certified (gap 4.5e-10 to 8e-8 with the spans'
-relative gap tolerance of 3e-8; 6 merged a span first), durations within 2.8e-8 of the whole solve, and no whole
-solve was needed after a split; 14 velocity-capped problems had no cut and were solved whole at no extra cost. N =
-3e4: 20 spans, 1.45 s, gap 3e-8; N = 10⁵: 57 spans, 5.1 s and 0.45 GB peak RSS (whole: 8.2 s, 1.03 GB), gap 6e-8,
-T within 4e-8 of the whole solve's. Spans of 300, 500, 700, 1500 stages at N = 10⁴: 310-342 ms against 334 ms for
-1000 (noise level); 1000 keeps N = 1000 one span.
+quarter span) where reachability, not controllability, bounds b (max L_c < max K_c by ≥ 1e-3 relative; there the
+optimum usually rides the acceleration limits, b*_c = max L_c), or on a velocity plateau (max K_c = max L_c =
+b_upper_c) where the limit rows of the two stages keep a margin ≥ 1e-3 of the limits. The spans are solved in
+order: each ends with the cap b_c ≤ max L_c and the next starts with b fixed to the value reached, so the joined
+profile is one feasible profile (polished like the whole solve's), T ≥ T*. Relaxing the start and end rows of each
+span to b_c ≤ max K_c ∩ L_c (which every feasible profile meets) makes each span's problem a relaxation of the
+whole one restricted to its stages; its Clarabel dual stays feasible for that relaxation when the start's
+multiplier is ≥ 0, and the duals' objectives add up to a lower bound D ≤ T* (weak duality, to first order in the
+dual residual, whose term at each span's solution is subtracted). The split is accepted only when |T − D| ≤
+2e-7·T. A span that ends below its cap (the optimum there is not at max L_c, which the discrete problem does not
+guarantee) or starts with a negative multiplier is merged with its neighbour (at most a quarter of the cuts, at
+least 2); more merges, a wider gap, a span not "Solved" or a failed polish solve the whole problem, with the
+spans' time and iterations counted. A reviewer checked the bound numerically on ≈ 80 more arm6 problems (both
+schemes, velocity/acceleration limits, ṡ_start > 0): it never exceeded T*. On 54 problems (UR5, UR5 with velocity
+caps of 1.5 rad/s, arm6 with its URDF velocity limits; both schemes; seeds 1-3; N = 2000, 5000, 10⁴) every one was
+split and certified (gap 1.3e-9 to 8e-8 with the spans' relative gap tolerance of 3e-8; 1 merged a span first),
+durations within 2.8e-8 of the whole solve, and no whole solve was needed; at N = 10⁴ 238-378 ms against 341-555
+ms whole (before the plateau cuts, 14 of the 18 velocity-capped UR5 problems found no cut, and arm6 at N = 10⁴
+found 1-3 of 9). N = 3e4: 20 spans, 1.45 s, gap 3e-8; N = 10⁵: 57 spans, 5.1 s and 0.45 GB peak RSS (whole: 8.2 s,
+1.03 GB), gap 6e-8, T within 4e-8 of the whole solve's. Spans of 300, 500, 700, 1500 stages at N = 10⁴: 310-342 ms
+against 334 ms for 1000 (noise level); 1000 keeps N = 1000 one span.
 
 **Tried and not kept** (same set of problems): Clarabel's ``max_step_fraction`` 0.995/0.999 (0 to +2
 iterations); scaling β, ε or δ (Clarabel's path is invariant to column scaling: identical iteration counts);

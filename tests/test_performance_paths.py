@@ -567,12 +567,31 @@ def test_split_cut_on_a_deceleration_arc_is_not_trusted(monkeypatch, arm6_split)
 
 
 @pytest.mark.skipif(not stage_exact.HAVE_NUMBA, reason="the split solve needs the exact sets (numba kernels)")
-def test_split_needs_a_reachability_limited_cut(monkeypatch) -> None:
-    """Slow velocity caps bind on the whole middle of the path: no cut there, so the problem is solved whole."""
+def test_split_cuts_on_velocity_plateaus_and_needs_slack(monkeypatch) -> None:
+    """Slow velocity caps bind on the whole middle: the cuts sit on the plateau, certified; with no node slack
+    enough (forced), there is no cut and the problem is solved whole."""
+    import cvxtopp.formulations.socp as socp
+
     _spans(monkeypatch)
     robot = ct.Robot.arm6(velocity_limits=np.full(6, 0.05))
     problem = ct.Problem(robot, ct.JointPath.random_waypoints(6, n_waypoints=6, seed=3), 400)
     direct = DirectClarabelSocp(problem)
-    assert direct.intervals is not None
+    inner = direct.cuts[1:-1]
+    assert inner.size >= 2
+    K, L = direct._sets
+    np.testing.assert_allclose(direct.cut_value[inner], problem.b_upper[inner], rtol=1e-8)  # on the plateau
+    assert np.all(K[inner, 1] >= problem.b_upper[inner] * (1 - 1e-9))
+    direct.solve()
+    assert direct.attempts[-1].startswith("split:") and "spans" in direct.attempts[-1]
+    # T ≈ 140 s: the CVXPY model (no acceleration-limited scaling of b) is 6.5e-5 off here; the whole direct solve
+    # and the exact TOPP-RA agree to 1e-8 and are the references
+    whole = DirectClarabelSocp(problem, split=False)
+    whole.solve()
+    T_ref = _duration(problem, whole.b.value)
+    assert ct.solve(problem, "toppra-lp", solver="exact").duration == pytest.approx(T_ref, rel=1e-7)
+    assert direct.split_lower <= T_ref * (1 + 1e-8)
+    assert _duration(problem, direct.b.value) == pytest.approx(T_ref, rel=tol.FAST_PATH_DURATION_REL)
+    monkeypatch.setattr(socp, "SPLIT_SLACK", 10.0)
+    direct = DirectClarabelSocp(problem)
     assert direct.parts == 1 and list(direct.cuts) == [0, problem.N]
     assert direct.solve().raw_status == "Solved" and direct.attempts == ["direct:Solved"]

@@ -460,14 +460,27 @@ class DirectClarabelSocp:
         the acceleration limits there, b*_c = max L_c (no profile arrives faster), and the span after the cut
         gains from every bit of its fixed start, so the start's multiplier is ≥ 0. That is typical, not certain
         (the discrete problem need not have a pointwise-largest profile); :meth:`_solve_split` checks it and
-        merges the spans where it fails. Near each of the ``parts − 1`` equally spaced nominal cuts (± a quarter
-        span) the node with the largest relative slack (max K_c − max L_c)/max K_c is taken; a nominal cut with
-        slack below :data:`SPLIT_SLACK` nearby is dropped. The cap is max L_c lowered by :data:`SPLIT_BACKOFF`.
+        merges the spans where it fails. On a velocity plateau (max K_c = max L_c = b_upper_c) a cut is as good
+        when the limit rows of stages c−1 and c keep a margin at the profile of these bounds: b*_c = b_upper_c
+        there, and a larger start would still pay. Near each of the ``parts − 1`` equally spaced nominal cuts
+        (± a quarter span) the node with the largest slack is taken (the relative gap (max K_c − max L_c)/max K_c,
+        or on a plateau the rows' margin, normalised by the limits); a nominal cut with slack below
+        :data:`SPLIT_SLACK` nearby is dropped. The cap is max L_c lowered by :data:`SPLIT_BACKOFF`.
         """
-        N = self.problem.N
+        problem = self.problem
+        N, ub, rows = problem.N, problem.b_upper, problem.rows
         k_hi, l_hi = K[:, 1], L[:, 1]
         with np.errstate(divide="ignore", invalid="ignore"):
             slack = np.where(k_hi > 0, (k_hi - l_hi) / k_hi, 0.0)
+        # on a velocity plateau (max K_c = max L_c = b_upper_c) b*_c = b_upper_c when the limit rows of stages c−1
+        # and c keep a margin at the profile of these caps: the span after the cut gains from a larger start too
+        plateau = np.isfinite(ub) & (l_hi >= ub * (1 - 1e-9)) & (k_hi >= ub * (1 - 1e-9))
+        if plateau[1:-1].any():
+            hi = np.minimum(k_hi, l_hi)
+            value = rows.value(np.diff(hi) / (2.0 * problem.delta), problem.b_hat(hi))
+            margin = np.minimum(rows.hi - value, value - rows.lo).min(axis=1)  # per stage, rows normalised
+            node = np.minimum(np.append(margin, -np.inf), np.insert(margin, 0, -np.inf))
+            slack = np.where(plateau, node, slack)
         window = max(1, N // self.parts // 4)
         cuts = [0]
         for j in range(1, self.parts):
