@@ -399,7 +399,7 @@ def test_compiled_polish_equals_python_sweeps(arm6_torque) -> None:
     two_delta = 2.0 * problem.delta[:, None]
     P, Q = -rows.F / two_delta + w0 * rows.G, rows.F / two_delta + w1 * rows.G
     plain = np.maximum(noisy, 0.0)
-    slack = 1e-12 * plain.max()
+    slack = polish_module.EMPTY_SLACK * plain.max()
     assert polish_module._sweeps.py_func(P, Q, rows.lo, rows.hi, problem.b_upper, plain, slack)
     np.testing.assert_array_equal(plain, out)
 
@@ -595,3 +595,20 @@ def test_split_cuts_on_velocity_plateaus_and_needs_slack(monkeypatch) -> None:
     direct = DirectClarabelSocp(problem)
     assert direct.parts == 1 and list(direct.cuts) == [0, problem.N]
     assert direct.solve().raw_status == "Solved" and direct.attempts == ["direct:Solved"]
+
+
+@pytest.mark.skipif(not stage_exact.HAVE_NUMBA, reason="the split solve needs the exact sets (numba kernels)")
+def test_polish_passes_a_pinch_of_the_maximum_velocity_curve(monkeypatch) -> None:
+    """Acceleration limits pinch the MVC at stage 160: two rows fix b_160 given b_161, and the joined spans' b_161
+    leaves that interval empty by 2.2e-13. The polish takes the midpoint, so the split is certified."""
+    _spans(monkeypatch)
+    robot = ct.Robot.arm6(velocity_limits=np.inf, acceleration_limits=3.0)
+    problem = ct.Problem(robot, ct.JointPath.random_waypoints(6, n_waypoints=6, seed=3), 400)
+    direct = DirectClarabelSocp(problem)
+    direct.solve()
+    assert direct.attempts[-1].startswith("split:") and "spans" in direct.attempts[-1]
+    assert metrics.grid_violation(problem, ct.Profile.from_b(problem.s, direct.b.value)) <= 1e-10
+    whole = DirectClarabelSocp(problem, split=False)
+    whole.solve()
+    T = _duration(problem, whole.b.value)
+    assert _duration(problem, direct.b.value) == pytest.approx(T, rel=tol.FAST_PATH_DURATION_REL)

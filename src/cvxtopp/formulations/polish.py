@@ -69,6 +69,10 @@ def _sweeps(P, Q, lo, hi, cap, out, slack):  # pragma: no cover - compiled
     return True
 
 
+#: an interval of the sweeps may be empty by this much (relative to max b) before the polish gives up
+EMPTY_SLACK = 1e-10
+
+
 def polish(problem: Problem, b: np.ndarray) -> tuple[np.ndarray, float, bool]:
     """Make ``b`` (shape (N+1,)) satisfy every limit row exactly, moving it as little as possible.
 
@@ -76,6 +80,9 @@ def polish(problem: Problem, b: np.ndarray) -> tuple[np.ndarray, float, bool]:
     (k = 0…N−2) then clips b_{k+1} into row k's interval given b_k (and, at the end, row N−1's interval
     given the fixed b_N), which repairs the rows next to the fixed b_0. The sweeps are compiled with numba
     when it is installed (≈ 2 µs a point as plain Python loops over numpy rows, ≈ 20 ns compiled).
+    An interval empty by at most :data:`EMPTY_SLACK`·max(b) gives its midpoint: at a pinch of the maximum
+    velocity curve two rows fix b_k given b_{k+1}, and a b_{k+1} a hair too high leaves the interval empty by
+    ~1e-13 (arm6 with acceleration limits, N = 400: 2.2e-13 at b = 0.043); the rows then hold to ~1e-11.
 
     Returns
     -------
@@ -100,6 +107,6 @@ def polish(problem: Problem, b: np.ndarray) -> tuple[np.ndarray, float, bool]:
     lo, hi = np.ascontiguousarray(rows.lo - h), np.ascontiguousarray(rows.hi - h)
     out = b_in.copy()
     scale = max(float(b_in.max(initial=0.0)), 1e-300)
-    if not _sweeps(P, Q, lo, hi, np.ascontiguousarray(problem.b_upper, dtype=float), out, 1e-12 * scale):
+    if not _sweeps(P, Q, lo, hi, np.ascontiguousarray(problem.b_upper, dtype=float), out, EMPTY_SLACK * scale):
         return b_in, float("inf"), False
     return out, float(np.max(np.abs(out - b_in)) / scale), True
