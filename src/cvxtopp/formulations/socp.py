@@ -446,13 +446,6 @@ class DirectClarabelSocp:
             self.parts = 1
             self._full = self._assemble(0, N)
 
-    @property
-    def rows_nonneg(self) -> int:
-        """Rows of the whole problem's nonnegative cone (limit rows and caps)."""
-        if self._full is None:
-            self._full = self._assemble(0, self.problem.N)
-        return self._full.n_nonneg
-
     def _choose_cuts(self, K: np.ndarray, L: np.ndarray) -> None:
         """Cut nodes for :meth:`_solve_split` (:attr:`cuts`) and the cap on b at each (:attr:`cut_value`).
 
