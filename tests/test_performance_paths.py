@@ -412,6 +412,15 @@ def arm6_split() -> ct.Problem:
     return ct.Problem(robot, ct.JointPath.random_waypoints(6, n_waypoints=6, seed=3), 400)
 
 
+needs_split = pytest.mark.skipif(not stage_exact.HAVE_NUMBA, reason="the split solve needs the exact sets (numba)")
+
+
+@pytest.fixture(scope="module")
+def arm6_split_T(arm6_split) -> float:
+    """The duration of arm6_split's optimum by the CVXPY model, an independent reference."""
+    return _duration(arm6_split, _cvxpy_optimum(arm6_split))
+
+
 def _spans(monkeypatch, stages: int = 100) -> None:
     import cvxtopp.formulations.socp as socp
 
@@ -422,14 +431,14 @@ def _duration(problem: ct.Problem, b: np.ndarray) -> float:
     return ct.Profile.from_b(problem.s, np.maximum(b, 0.0)).duration
 
 
-@pytest.mark.skipif(not stage_exact.HAVE_NUMBA, reason="the split solve needs the exact sets (numba kernels)")
-def test_split_solve_is_certified_against_the_cvxpy_optimum(monkeypatch, arm6_split) -> None:
+@needs_split
+def test_split_solve_is_certified_against_the_cvxpy_optimum(monkeypatch, arm6_split, arm6_split_T) -> None:
     """Spans joined into one feasible profile; the dual bound lies below the independent optimum; same duration."""
     import cvxtopp.formulations.socp as socp
 
     _spans(monkeypatch)
     problem = arm6_split
-    T_ref = _duration(problem, _cvxpy_optimum(problem))
+    T_ref = arm6_split_T
     split = DirectClarabelSocp(problem)
     out = split.solve()
     assert out.raw_status == "Solved" and split.attempts[-1].startswith("split:")
@@ -449,7 +458,7 @@ def test_split_solve_is_certified_against_the_cvxpy_optimum(monkeypatch, arm6_sp
     assert not off.notes and off.duration == pytest.approx(result.duration, rel=tol.FAST_PATH_DURATION_REL)
 
 
-@pytest.mark.skipif(not stage_exact.HAVE_NUMBA, reason="the split solve needs the exact sets (numba kernels)")
+@needs_split
 def test_split_without_certificate_solves_the_whole_problem(monkeypatch, arm6_split) -> None:
     """A gap above SPLIT_GAP, or a polish that fails, is no certificate: the whole problem is solved."""
     import cvxtopp.formulations.socp as socp
@@ -479,8 +488,8 @@ def test_split_without_certificate_solves_the_whole_problem(monkeypatch, arm6_sp
     assert direct.attempts[-1].startswith("split:") and direct.split_gap == gap  # deterministic
 
 
-@pytest.mark.skipif(not stage_exact.HAVE_NUMBA, reason="the split solve needs the exact sets (numba kernels)")
-def test_split_merges_a_bounded_number_of_times(monkeypatch, arm6_split) -> None:
+@needs_split
+def test_split_merges_a_bounded_number_of_times(monkeypatch, arm6_split, arm6_split_T) -> None:
     """No span reaches its cap (forced): two merges, then the whole problem; the bound stays a lower bound."""
     import cvxtopp.formulations.socp as socp
 
@@ -492,19 +501,19 @@ def test_split_merges_a_bounded_number_of_times(monkeypatch, arm6_split) -> None
     merged = [a for a in direct.attempts if "merged" in a]
     assert len(merged) == 2 and direct.attempts[-2].startswith("split:too many merges")
     assert direct.attempts[-1] == "direct:Solved" and out.raw_status == "Solved" and direct.parts == 1
-    T_ref = _duration(arm6_split, _cvxpy_optimum(arm6_split))
+    T_ref = arm6_split_T
     assert _duration(arm6_split, direct.b.value) == pytest.approx(T_ref, rel=tol.FAST_PATH_DURATION_REL)
     before = len(direct.attempts)
     direct.solve()  # a second call does not split again
     assert direct.attempts[before:] == ["direct:Solved"]
 
 
-@pytest.mark.skipif(not stage_exact.HAVE_NUMBA, reason="the split solve needs the exact sets (numba kernels)")
-def test_split_with_a_cap_below_the_optimum_is_refused(monkeypatch, arm6_split) -> None:
+@needs_split
+def test_split_with_a_cap_below_the_optimum_is_refused(monkeypatch, arm6_split, arm6_split_T) -> None:
     """A cap 0.1 % under b*_c makes the joined profile slower than optimal: the dual bound exposes it."""
     _spans(monkeypatch)
     problem = arm6_split
-    T_ref = _duration(problem, _cvxpy_optimum(problem))
+    T_ref = arm6_split_T
     good = DirectClarabelSocp(problem)
     good.solve()
     c = int(good.cuts[1])  # a cut the accepted split used: b*_c = max L_c
@@ -518,7 +527,7 @@ def test_split_with_a_cap_below_the_optimum_is_refused(monkeypatch, arm6_split) 
     assert _duration(problem, direct.b.value) == pytest.approx(T_ref, rel=tol.FAST_PATH_DURATION_REL)
 
 
-@pytest.mark.skipif(not stage_exact.HAVE_NUMBA, reason="the split solve needs the exact sets (numba kernels)")
+@needs_split
 def test_split_span_data_fix_the_start_and_cap_the_end(monkeypatch, arm6_split) -> None:
     """An inner span's rows on b at its cuts: one +1 each on its first/last β, and their relaxed bounds."""
     _spans(monkeypatch)
@@ -540,8 +549,8 @@ def test_split_span_data_fix_the_start_and_cap_the_end(monkeypatch, arm6_split) 
     assert np.all(direct.cut_value[inner] <= direct.intervals[inner, 1])  # reachability binds at the cuts
 
 
-@pytest.mark.skipif(not stage_exact.HAVE_NUMBA, reason="the split solve needs the exact sets (numba kernels)")
-def test_split_cut_on_a_deceleration_arc_is_not_trusted(monkeypatch, arm6_split) -> None:
+@needs_split
+def test_split_cut_on_a_deceleration_arc_is_not_trusted(monkeypatch, arm6_split, arm6_split_T) -> None:
     """A cut where controllability binds (max K_c < max L_c) breaks the spans' assumptions; the answer stands."""
     _spans(monkeypatch)
     problem = arm6_split
@@ -549,7 +558,7 @@ def test_split_cut_on_a_deceleration_arc_is_not_trusted(monkeypatch, arm6_split)
     K, L = direct._sets
     c = int(np.argmax(np.where(K[:, 1] > 0, (L[:, 1] - K[:, 1]) / np.maximum(L[:, 1], 1e-300), -np.inf)))
     assert K[c, 1] < 0.99 * L[c, 1]
-    T_ref = _duration(problem, _cvxpy_optimum(problem))
+    T_ref = arm6_split_T
     # capped at max L_c, the first span ends above max K_c: the second has no feasible point, the whole is solved
     # capped just below max K_c, the second span starts where it must brake at once and would gain from a slower
     # start (its multiplier is < 0, so its dual bounds no relaxation): the two spans merge
@@ -566,7 +575,7 @@ def test_split_cut_on_a_deceleration_arc_is_not_trusted(monkeypatch, arm6_split)
         assert _duration(problem, direct.b.value) == pytest.approx(T_ref, rel=tol.FAST_PATH_DURATION_REL)
 
 
-@pytest.mark.skipif(not stage_exact.HAVE_NUMBA, reason="the split solve needs the exact sets (numba kernels)")
+@needs_split
 def test_split_cuts_on_velocity_plateaus_and_needs_slack(monkeypatch) -> None:
     """Slow velocity caps bind on the whole middle: the cuts sit on the plateau, certified; with no node slack
     enough (forced), there is no cut and the problem is solved whole."""
@@ -597,7 +606,7 @@ def test_split_cuts_on_velocity_plateaus_and_needs_slack(monkeypatch) -> None:
     assert direct.solve().raw_status == "Solved" and direct.attempts == ["direct:Solved"]
 
 
-@pytest.mark.skipif(not stage_exact.HAVE_NUMBA, reason="the split solve needs the exact sets (numba kernels)")
+@needs_split
 def test_polish_passes_a_pinch_of_the_maximum_velocity_curve(monkeypatch) -> None:
     """Acceleration limits pinch the MVC at stage 160: two rows fix b_160 given b_161, and the joined spans' b_161
     leaves that interval empty by 2.2e-13. The polish takes the midpoint, so the split is certified."""

@@ -31,7 +31,7 @@ import scipy.sparse as sp
 from ..diagnose import infeasible_error
 from ..errors import InfeasibleError, SolverError
 from ..problem import Problem
-from ..result import Profile, Result, Timings
+from ..result import Profile, Result, Timings, profile_duration
 from . import stage_exact
 from .base import CvxpySolve, SolveOutcome, check_outcome, register, resolve_solver
 from .polish import polish
@@ -283,18 +283,12 @@ def controllable_reachable(problem: Problem, data: StageData | None = None) -> t
     return K, L
 
 
-def feasible_intervals(problem: Problem, data: StageData | None = None) -> np.ndarray | None:
+def feasible_intervals(K: np.ndarray, L: np.ndarray) -> np.ndarray | None:
     """Intervals [lo_k, hi_k] (N+1, 2) that hold every feasible b_k of the whole problem, or None.
 
-    They are K_k ∩ L_k (:func:`controllable_reachable`), widened by :data:`PRUNE_MARGIN` relative. None when
-    the sets are not available or an intersection is empty (the solver then reports the infeasibility).
+    They are K_k ∩ L_k (from :func:`controllable_reachable`), widened by :data:`PRUNE_MARGIN` relative. None
+    when an intersection is empty (the solver then reports the infeasibility).
     """
-    sets = controllable_reachable(problem, data)
-    return None if sets is None else _intersect(*sets)
-
-
-def _intersect(K: np.ndarray, L: np.ndarray) -> np.ndarray | None:
-    """K ∩ L widened by :data:`PRUNE_MARGIN` relative (see :func:`feasible_intervals`), or None if empty."""
     lo, hi = np.maximum(K[:, 0], L[:, 0]), np.minimum(K[:, 1], L[:, 1])
     if not (np.isfinite(lo).all() and np.isfinite(hi).all()):
         return None  # NaN past an empty reachable set
@@ -302,6 +296,10 @@ def _intersect(K: np.ndarray, L: np.ndarray) -> np.ndarray | None:
     if (lo > hi + pad).any():
         return None
     return np.column_stack([np.maximum(lo - pad, 0.0), np.maximum(hi, lo) + pad])
+
+
+#: what building or solving Clarabel data raises on a bad option or bad data
+_CLARABEL_ERRORS = (ValueError, RuntimeError, TypeError, AttributeError)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -404,7 +402,7 @@ class DirectClarabelSocp:
         # inside their bounds over stage k's polygon (its rows, b_k ∈ X_k, b_{k+1} ∈ X_{k+1})
         data = StageData.linear(problem) if exact_prune and _can_prune(problem) else None
         sets = controllable_reachable(problem, data) if data is not None else None
-        X = None if sets is None else _intersect(*sets)
+        X = None if sets is None else feasible_intervals(*sets)
         self._sets = sets
         if X is not None:
             w_min, w_max, bad = stage_exact.row_ranges(data, X)
@@ -477,7 +475,8 @@ class DirectClarabelSocp:
         window = max(1, N // self.parts // 4)
         cuts = [0]
         for j in range(1, self.parts):
-            near = np.arange(round(j * N / self.parts) - window, round(j * N / self.parts) + window + 1)
+            nominal = round(j * N / self.parts)
+            near = np.arange(nominal - window, nominal + window + 1)
             c = int(near[np.argmax(slack[near])])
             if slack[c] >= SPLIT_SLACK and c > cuts[-1]:
                 cuts.append(c)
@@ -586,16 +585,19 @@ class DirectClarabelSocp:
             setattr(settings, key, value)
         return settings
 
+    def _clarabel_solve(self, d: _SpanData, settings: object) -> object:
+        """Clarabel's solution of the span data ``d`` (no quadratic term); raises :data:`_CLARABEL_ERRORS`."""
+        P = sp.csc_matrix((d.q.size, d.q.size))
+        return self._clarabel.DefaultSolver(P, d.q, d.A, d.rhs, d.cones, settings).solve()
+
     def _attempt(self, base: dict[str, object]) -> tuple[SolveOutcome, np.ndarray | None]:
         t0 = time.perf_counter()
         if self._full is None:
             self._full = self._assemble(0, self.problem.N)
         d = self._full
         try:
-            P = sp.csc_matrix((d.q.size, d.q.size))
-            solver = self._clarabel.DefaultSolver(P, d.q, d.A, d.rhs, d.cones, self._settings(base))
-            sol = solver.solve()
-        except (ValueError, RuntimeError, TypeError, AttributeError) as exc:  # bad option or data
+            sol = self._clarabel_solve(d, self._settings(base))
+        except _CLARABEL_ERRORS as exc:  # bad option or data
             return SolveOutcome(cp.SOLVER_ERROR, str(exc), 0, time.perf_counter() - t0), None
         raw = str(sol.status)
         status = CLARABEL_STATUS.get(raw, cp.SOLVER_ERROR)
@@ -692,9 +694,8 @@ class DirectClarabelSocp:
             t0 = time.perf_counter()
             d = self._assemble(i0, i1, start=float(b[i0]))
             try:
-                P = sp.csc_matrix((d.q.size, d.q.size))
-                sol = self._clarabel.DefaultSolver(P, d.q, d.A, d.rhs, d.cones, settings).solve()
-            except (ValueError, RuntimeError, TypeError, AttributeError) as exc:
+                sol = self._clarabel_solve(d, settings)
+            except _CLARABEL_ERRORS as exc:
                 return SolveOutcome(cp.SOLVER_ERROR, str(exc), iters, seconds + time.perf_counter() - t0)
             iters += int(sol.iterations)
             raw, z = str(sol.status), np.asarray(sol.z, dtype=float)
@@ -733,7 +734,7 @@ class DirectClarabelSocp:
         t0 = time.perf_counter()
         b[0], b[-1] = problem.b_start, problem.b_end
         b, _, ok = polish(problem, b)
-        duration = float(np.sum(2.0 * problem.delta / (np.sqrt(b[:-1]) + np.sqrt(b[1:]))))
+        duration = profile_duration(problem.s, b)
         gap = (duration - lower) / duration if ok and np.isfinite(duration) else np.inf
         seconds += time.perf_counter() - t0
         self.split_gap, self.split_lower = gap, lower
