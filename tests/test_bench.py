@@ -231,7 +231,8 @@ def test_report_files_and_parallel_equals_serial(tmp_path: Path) -> None:
 
 
 def test_peers_match_our_toppra_lp(tmp_path: Path) -> None:
-    """toppra (seidel, collocation) solves the same discrete problem as our toppra-lp."""
+    """toppra (seidel, collocation) solves the same discrete problem as our toppra-lp in the collocation
+    scheme; the peers are grid-feasible only, and the report's rows say so."""
     caps = runner.capabilities(True)
     if "toppra" not in caps.peers:
         pytest.skip("toppra not installed")
@@ -240,6 +241,7 @@ def test_peers_match_our_toppra_lp(tmp_path: Path) -> None:
         "two-link",
         "circle",
         grids=(60,),
+        scheme="collocation",
         methods=("socp", "toppra-lp"),
         smoothers=("none",),
         solvers=("CLARABEL",),
@@ -248,6 +250,10 @@ def test_peers_match_our_toppra_lp(tmp_path: Path) -> None:
     ours, peer = rows[("toppra-lp", "CLARABEL")], rows[("toppra", "external")]
     assert peer["external"] and peer["status"] == "optimal"
     assert abs(peer["duration"] / ours["duration"] - 1) <= tol.ORACLE_DURATION_REL
+    assert peer["feasibility"] == ours["feasibility"] == "grid-only"
+    if ("toppra-interp", "external") in rows:  # toppra's Interpolation scheme: O(Δ²) between grid points
+        interp = rows[("toppra-interp", "external")]
+        assert interp["continuous_violation"] < 0.1 * peer["continuous_violation"]
     if ("copp-copp2-socp", "external") in rows:  # copp's SOCP optimum ≤ its own reachability profile
         socp, ra = rows[("copp-copp2-socp", "external")], rows[("copp-topp2-ra", "external")]
         assert socp["duration"] <= ra["duration"] * (1 + tol.SOCP_LE_RA_REL)
@@ -257,7 +263,7 @@ def test_peers_match_our_toppra_lp(tmp_path: Path) -> None:
 def test_maximum_velocity_curve_matches_pointwise_lp(two_link, circle) -> None:
     from scipy.optimize import linprog
 
-    problem = ct.Problem(two_link, circle, 20)
+    problem = ct.Problem(two_link, circle, 20, scheme="collocation")
     mvc = report.maximum_velocity_curve(problem)
     rows = problem.rows
     for k in range(problem.N):

@@ -17,6 +17,7 @@ import pytest
 
 import cvxtopp as ct
 from cvxtopp import metrics
+from cvxtopp.scaling import stalled_points
 
 from . import tolerances as tol
 
@@ -52,7 +53,7 @@ def verified(problem: ct.Problem, result: ct.Result, *, allow_inaccurate: bool =
     for name in ("t", "s", "sd", "sdd", "q", "dq", "ddq", "tau"):
         assert np.isfinite(getattr(traj, name)).all(), name
     assert (np.diff(traj.t) > 0).all()
-    assert np.isfinite(metrics.continuous_violation(problem, traj))
+    assert np.isfinite(metrics.continuous_violation(problem, result.profile))
     return result
 
 
@@ -87,7 +88,7 @@ def still_joint2(s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 @pytest.fixture(scope="module")
 def still_problem() -> ct.Problem:
-    return ct.Problem(ct.Robot.two_link(), explicit_path(still_joint2), N)
+    return ct.Problem(ct.Robot.two_link(), explicit_path(still_joint2), N, scheme="collocation")
 
 
 @pytest.mark.parametrize("method", METHODS)
@@ -104,8 +105,10 @@ def test_joint_standing_still_matches_toppra(still_problem: ct.Problem, method: 
 @pytest.mark.parametrize("convention", ["conservative", "toppra"])
 def test_joint_standing_still_with_coulomb(convention: str) -> None:
     robot = ct.Robot.two_link(coulomb=(0.5, 0.5))
-    problem = ct.Problem(robot, explicit_path(still_joint2), N, coulomb_convention=convention)
-    frictionless = ct.solve(ct.Problem(ct.Robot.two_link(), explicit_path(still_joint2), N), "socp")
+    problem = ct.Problem(robot, explicit_path(still_joint2), N, coulomb_convention=convention, scheme="collocation")
+    frictionless = ct.solve(
+        ct.Problem(ct.Robot.two_link(), explicit_path(still_joint2), N, scheme="collocation"), "socp"
+    )
     result = verified(problem, ct.solve(problem, "socp"))
     assert result.duration >= frictionless.duration * (1 - tol.SOCP_LE_RA_REL)  # friction never helps here
 
@@ -121,7 +124,7 @@ def test_all_joints_still_on_a_stretch_costs_no_time() -> None:
         q = np.column_stack([0.2 + 2.0 * w, -0.3 + 3.0 * w])
         return q, np.column_stack([2.0 * dw, 3.0 * dw]), np.column_stack([2.0 * ddw, 3.0 * ddw])
 
-    problem = ct.Problem(ct.Robot.two_link(), explicit_path(fn), 100)
+    problem = ct.Problem(ct.Robot.two_link(), explicit_path(fn), 100, scheme="collocation")
     for method in METHODS:
         # b spans ~1 … 5e5 (the cap on the flat stretch): Clarabel ends "AlmostSolved" on the SOCP
         result = verified(problem, solve(problem, method), allow_inaccurate=True)
@@ -159,7 +162,7 @@ def tiny_solve(problem: ct.Problem, how: str) -> ct.Result:
 
 @pytest.fixture(scope="module")
 def unit_motion(acc_robot: ct.Robot) -> dict[str, float]:
-    problem = ct.Problem(acc_robot, tiny_motion(1.0), N)
+    problem = ct.Problem(acc_robot, tiny_motion(1.0), N, scheme="collocation")
     hows = ["socp", "toppra-lp"] + (["exact"] if has_exact_stage_solver() else [])
     return {how: verified(problem, tiny_solve(problem, how)).duration for how in hows}
 
@@ -172,7 +175,7 @@ def test_tiny_motion_time_scales_with_sqrt_eps(
     SOCP objective is then ~1e-6 s in absolute terms, below Clarabel's absolute gap tolerance)."""
     if how == "exact" and not has_exact_stage_solver():
         pytest.skip("the exact stage-LP backend is not registered")
-    problem = ct.Problem(acc_robot, tiny_motion(eps), N)
+    problem = ct.Problem(acc_robot, tiny_motion(eps), N, scheme="collocation")
     result = verified(problem, tiny_solve(problem, how))
     assert result.duration == pytest.approx(np.sqrt(eps) * unit_motion[how], rel=tol.DEGENERATE_SCALING_REL)
     assert result.sd.max() < 1e-2 * problem.sd_cap  # the scale-aware cap is nowhere near binding
@@ -183,7 +186,7 @@ def test_tiny_motion_default_toppra_lp_is_right_or_says_why(
     acc_robot: ct.Robot, unit_motion: dict[str, float], eps: float
 ) -> None:
     """TOPP-RA through CVXPY/Clarabel has s̈ ~ 1/√ε in its stage LPs: it may fail, but never silently."""
-    problem = ct.Problem(acc_robot, tiny_motion(eps), N)
+    problem = ct.Problem(acc_robot, tiny_motion(eps), N, scheme="collocation")
     try:
         result = solve(problem, "toppra-lp")
     except ct.SolverError as exc:
@@ -204,7 +207,7 @@ def waypoints() -> tuple[np.ndarray, np.ndarray]:
 @pytest.fixture(scope="module")
 def unit_length(waypoints: tuple[np.ndarray, np.ndarray]) -> dict[str, float]:
     s, q = waypoints
-    problem = ct.Problem(ct.Robot.two_link(), ct.JointPath.from_waypoints(s, q), N)
+    problem = ct.Problem(ct.Robot.two_link(), ct.JointPath.from_waypoints(s, q), N, scheme="collocation")
     return {m: verified(problem, solve(problem, m)).duration for m in METHODS}
 
 
@@ -214,7 +217,9 @@ def test_duration_does_not_depend_on_the_units_of_s(
     waypoints: tuple[np.ndarray, np.ndarray], unit_length: dict[str, float], length: float, offset: float, method: str
 ) -> None:
     s, q = waypoints
-    problem = ct.Problem(ct.Robot.two_link(), ct.JointPath.from_waypoints(offset + length * s, q), N)
+    problem = ct.Problem(
+        ct.Robot.two_link(), ct.JointPath.from_waypoints(offset + length * s, q), N, scheme="collocation"
+    )
     result = verified(problem, solve(problem, method))
     rel = tol.SOCP_ACCURACY_REL if method == "socp" else tol.DEGENERATE_SCALING_REL
     assert result.duration == pytest.approx(unit_length[method], rel=rel)
@@ -232,13 +237,20 @@ def cusp(s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 @pytest.mark.parametrize("grid", [N, N + 1])  # with and without a grid point exactly on the cusp
 @pytest.mark.parametrize("method", METHODS)
 def test_cusp_matches_toppra(grid: int, method: str) -> None:
-    problem = ct.Problem(ct.Robot.two_link(), explicit_path(cusp), grid)
+    problem = ct.Problem(ct.Robot.two_link(), explicit_path(cusp), grid, scheme="collocation")
     if grid % 2 == 0:
         assert (problem.nodes.dq[grid // 2] == 0).all()
     result = verified(problem, solve(problem, method))
     reference = toppra_reference(problem.robot, problem.path, problem.s)
     if method == "toppra-lp":
-        assert result.duration == pytest.approx(reference, rel=tol.CUSP_ORACLE_REL)
+        # the plain greedy pass (toppra's too) stops the robot at the cusp, where every m_j = M q′ is 0; the
+        # default re-runs it inside the trimmed targets and passes the cusp at speed, as the SOCP does
+        plain = verified(problem, ct.solve(problem, method, reachable=False, trim=False))
+        assert plain.duration == pytest.approx(reference, rel=tol.CUSP_ORACLE_REL)
+        assert not stalled_points(result.profile.b, result.controllable).size
+        assert result.duration < plain.duration
+        socp = ct.solve(problem, "socp")
+        assert result.duration == pytest.approx(socp.duration, rel=tol.CUSP_SOCP_REL)
         if has_exact_stage_solver():
             exact = ct.solve(problem, "toppra-lp", solver="exact", reachable=False)
             assert result.duration == pytest.approx(exact.duration, rel=tol.ORACLE_DURATION_REL)
@@ -248,7 +260,7 @@ def test_cusp_matches_toppra(grid: int, method: str) -> None:
 
 def test_cusp_with_coulomb_and_velocity_limits() -> None:
     robot = ct.Robot.two_link(coulomb=(0.3, 0.3)).with_limits(velocity_limits=(3.0, 3.0))
-    problem = ct.Problem(robot, explicit_path(cusp), N)
+    problem = ct.Problem(robot, explicit_path(cusp), N, scheme="collocation")
     verified(problem, ct.solve(problem, "socp"))
 
 
@@ -258,7 +270,7 @@ def test_explicit_sd_max_gives_the_closed_form_duration() -> None:
     robot = ct.Robot.two_link(torque_limits=(1e6, 1e6))
     path = ct.JointPath.random_waypoints(2, seed=5)
     sd_max = 0.7
-    problem = ct.Problem(robot, path, N, sd_start=sd_max, sd_end=sd_max, sd_max=sd_max)
+    problem = ct.Problem(robot, path, N, sd_start=sd_max, sd_end=sd_max, sd_max=sd_max, scheme="collocation")
     for method in METHODS:
         result = verified(problem, solve(problem, method))
         assert result.duration == pytest.approx(path.length / sd_max, rel=tol.DEGENERATE_SCALING_REL)
@@ -271,7 +283,7 @@ def test_default_cap_is_scale_aware(waypoints: tuple[np.ndarray, np.ndarray]) ->
     s, q = waypoints
     caps = []
     for length in (1e-3, 1.0, 1e3):
-        problem = ct.Problem(ct.Robot.two_link(), ct.JointPath.from_waypoints(length * s, q), N)
+        problem = ct.Problem(ct.Robot.two_link(), ct.JointPath.from_waypoints(length * s, q), N, scheme="collocation")
         speed = problem.sd_cap * np.abs(problem.nodes.dq).max()
         assert speed == pytest.approx(SD_CAP_JOINT_SPEED, rel=1e-12)
         caps.append(problem.sd_cap / length)

@@ -59,7 +59,7 @@ def test_s_not_strictly_increasing(s: list[float]) -> None:
 def test_waypoint_columns_differ_from_dof(two_link: ct.Robot) -> None:
     path3 = ct.JointPath.random_waypoints(3, seed=0)
     with pytest.raises(ct.InvalidInputError) as info:
-        ct.Problem(two_link, path3, N_SMALL)
+        ct.Problem(two_link, path3, N_SMALL, scheme="collocation")
     text = _field(info, "path")
     assert "3 joints" in text and "2" in text
 
@@ -82,7 +82,7 @@ def test_zero_length_path_in_joint_space(two_link: ct.Robot) -> None:
     """All waypoints equal: q′ = 0 everywhere, the path does not move."""
     path = ct.JointPath.from_waypoints(np.arange(4.0), np.full((4, 2), 0.3))
     with pytest.raises(ct.InvalidInputError) as info:
-        ct.Problem(two_link, path, N_SMALL)
+        ct.Problem(two_link, path, N_SMALL, scheme="collocation")
     assert "does not move" in _field(info, "path")
 
 
@@ -96,13 +96,13 @@ def test_single_waypoint() -> None:
 @pytest.mark.parametrize("grid", [1, 0, -5, [0.0, 1.0]])
 def test_grid_too_small(two_link: ct.Robot, circle: ct.JointPath, grid: object) -> None:
     with pytest.raises(ct.InvalidInputError) as info:
-        ct.Problem(two_link, circle, grid)
+        ct.Problem(two_link, circle, grid, scheme="collocation")
     assert "N >= 2" in _field(info, "grid")
 
 
 def test_grid_not_increasing(two_link: ct.Robot, circle: ct.JointPath) -> None:
     with pytest.raises(ct.InvalidInputError) as info:
-        ct.Problem(two_link, circle, [0.0, 1.0, 0.5, 2.0])
+        ct.Problem(two_link, circle, [0.0, 1.0, 0.5, 2.0], scheme="collocation")
     _field(info, "grid")
 
 
@@ -188,7 +188,7 @@ def test_unknown_path_name_lists_valid(two_link: ct.Robot) -> None:
 
 @pytest.fixture(scope="module")
 def small_problem() -> ct.Problem:
-    return ct.Problem(ct.Robot.two_link(), ct.JointPath.two_link_circle(), N_SMALL)
+    return ct.Problem(ct.Robot.two_link(), ct.JointPath.two_link_circle(), N_SMALL, scheme="collocation")
 
 
 def test_unknown_method_lists_valid(small_problem: ct.Problem) -> None:
@@ -220,7 +220,7 @@ def test_unknown_scheme_and_convention(two_link: ct.Robot, circle: ct.JointPath)
         ct.Problem(two_link, circle, N_SMALL, scheme="trapezoid")
     assert "collocation" in _field(info, "scheme")
     with pytest.raises(ct.InvalidInputError) as info:
-        ct.Problem(two_link, circle, N_SMALL, coulomb_convention="optimistic")
+        ct.Problem(two_link, circle, N_SMALL, coulomb_convention="optimistic", scheme="collocation")
     assert "conservative" in _field(info, "coulomb_convention")
 
 
@@ -229,14 +229,14 @@ def test_unknown_scheme_and_convention(two_link: ct.Robot, circle: ct.JointPath)
 @pytest.mark.parametrize("value", [-0.1, np.nan, np.inf])
 def test_bad_boundary_sd(two_link: ct.Robot, circle: ct.JointPath, field: str, value: float) -> None:
     with pytest.raises(ct.InvalidInputError) as info:
-        ct.Problem(two_link, circle, N_SMALL, **{field: value})
+        ct.Problem(two_link, circle, N_SMALL, **{field: value}, scheme="collocation")
     _field(info, field)
 
 
 def test_boundary_sd_above_velocity_limit(circle: ct.JointPath) -> None:
     robot = ct.Robot.two_link().with_limits(velocity_limits=1.0)
     with pytest.raises(ct.InvalidInputError) as info:
-        ct.Problem(robot, circle, N_SMALL, sd_start=100.0)
+        ct.Problem(robot, circle, N_SMALL, sd_start=100.0, scheme="collocation")
     assert "velocity limit" in _field(info, "sd_start")
 
 
@@ -302,7 +302,7 @@ def too_weak() -> ct.Problem:
     robot = ct.Robot.two_link(torque_limits=(200.0, HOLD_LIMIT))
     s = np.linspace(0.0, 1.0, 5)
     q = np.column_stack([np.linspace(-0.2, 0.2, 5), np.full(5, 0.1)])
-    return ct.Problem(robot, ct.JointPath.from_waypoints(s, q), N_SMALL)
+    return ct.Problem(robot, ct.JointPath.from_waypoints(s, q), N_SMALL, scheme="collocation")
 
 
 def _gravity_first_unholdable(problem: ct.Problem, joint: int, limit: float) -> int:
@@ -380,8 +380,8 @@ def slow_arm() -> ct.Robot:
 
 def test_start_too_fast_names_the_acceleration_limit(slow_arm: ct.Robot, circle: ct.JointPath) -> None:
     """ṡ_start at the velocity cap: q″·ṡ² alone exceeds the acceleration limit, whatever s̈ is."""
-    sd0 = float(np.sqrt(ct.Problem(slow_arm, circle, N_SMALL).b_upper[0]))
-    problem = ct.Problem(slow_arm, circle, N_SMALL, sd_start=sd0)
+    sd0 = float(np.sqrt(ct.Problem(slow_arm, circle, N_SMALL, scheme="collocation").b_upper[0]))
+    problem = ct.Problem(slow_arm, circle, N_SMALL, sd_start=sd0, scheme="collocation")
     # independent reference: the s̈ intervals allowed by |q′_j s̈ + q″_j ṡ²| ≤ 1 (closed form) do not meet
     dq, ddq = circle.dq(0.0)[0], circle.ddq(0.0)[0]
     ends = np.sort(np.stack([(1.0 - ddq * sd0**2) / dq, (-1.0 - ddq * sd0**2) / dq]), axis=0)
@@ -395,8 +395,8 @@ def test_start_too_fast_names_the_acceleration_limit(slow_arm: ct.Robot, circle:
 
 
 def test_end_too_fast_is_located_at_the_end(slow_arm: ct.Robot, circle: ct.JointPath) -> None:
-    sd_end = float(np.sqrt(ct.Problem(slow_arm, circle, N_SMALL).b_upper[-1]))
-    problem = ct.Problem(slow_arm, circle, N_SMALL, sd_end=sd_end)
+    sd_end = float(np.sqrt(ct.Problem(slow_arm, circle, N_SMALL, scheme="collocation").b_upper[-1]))
+    problem = ct.Problem(slow_arm, circle, N_SMALL, sd_end=sd_end, scheme="collocation")
     diag = diagnose(problem)
     assert (diag.kind, diag.limit) == ("end", "acceleration")
     with pytest.raises(ct.InfeasibleError) as info:

@@ -17,13 +17,13 @@ SEED_ORIGINAL = 1.4788  # seed §4, Fig. 13
 
 @pytest.fixture(scope="module")
 def circle_results(two_link, circle):
-    problem = ct.Problem(two_link, circle, 1000)
+    problem = ct.Problem(two_link, circle, 1000, scheme="collocation")
     return problem, ct.solve(problem, "socp"), ct.solve(problem, "toppra-lp")
 
 
 @pytest.fixture(scope="module")
 def arm6_results(arm6, random6):
-    problem = ct.Problem(arm6, random6, 1000)
+    problem = ct.Problem(arm6, random6, 1000, scheme="collocation")
     return problem, ct.solve(problem, "socp"), ct.solve(problem, "toppra-lp", reachable=False)
 
 
@@ -35,8 +35,8 @@ def test_socp_never_exceeds_toppra_lp_and_is_close(case: str, request) -> None:
     assert ra.duration / socp.duration - 1 <= tol.SOCP_RA_CLOSE_REL
     for result in (socp, ra):
         assert metrics.grid_violation(problem, result.profile) <= tol.GRID_VIOLATION
-        cont = metrics.continuous_violation(problem, result.trajectory())
-        assert np.isfinite(cont)  # O(Δ) and reported, never hidden
+        cont = metrics.continuous_violation(problem, result.profile)
+        assert np.isfinite(cont) and cont == pytest.approx(result.continuous_excess)  # O(Δ), never hidden
 
 
 def test_seed_scenario_duration(circle_results) -> None:
@@ -60,7 +60,7 @@ def test_toppra_lp_exposes_sets(circle_results) -> None:
 def test_gap_shrinks_with_grid(two_link, circle) -> None:
     gaps = []
     for n in (50, 200, 800):
-        problem = ct.Problem(two_link, circle, n)
+        problem = ct.Problem(two_link, circle, n, scheme="collocation")
         socp = ct.solve(problem, "socp")
         ra = ct.solve(problem, "toppra-lp", reachable=False)
         gaps.append(metrics.gap(ra.duration, socp.duration))
@@ -84,7 +84,7 @@ def test_closed_form_unit_mass(method: str, n: int) -> None:
     """Rest to rest over L with |τ| ≤ F: T* = 2√(L/F)."""
     length, force = 2.0, 3.0
     exact = 2.0 * np.sqrt(length / force)
-    problem = ct.Problem(unit_mass(force), line(length), n)
+    problem = ct.Problem(unit_mass(force), line(length), n, scheme="collocation")
     result = ct.solve(problem, method, **({"reachable": False} if method == "toppra-lp" else {}))
     assert abs(result.duration / exact - 1) <= 1e-6
     assert metrics.grid_violation(problem, result.profile) <= tol.GRID_VIOLATION
@@ -96,7 +96,7 @@ def test_closed_form_converges_on_uneven_grids() -> None:
     exact = 2.0 * np.sqrt(length / force)
     errors = []
     for n in (101, 401, 1601):
-        problem = ct.Problem(unit_mass(force), line(length), n)
+        problem = ct.Problem(unit_mass(force), line(length), n, scheme="collocation")
         errors.append(ct.solve(problem, "socp").duration / exact - 1)
     assert all(e >= -1e-9 for e in errors)
     assert errors[0] > errors[1] > errors[2]
@@ -124,7 +124,7 @@ def test_torque_jump_of_bang_bang_is_about_two(circle_results) -> None:
 
 
 def test_unknown_method_and_solver_list_valid_names(two_link, circle) -> None:
-    problem = ct.Problem(two_link, circle, 20)
+    problem = ct.Problem(two_link, circle, 20, scheme="collocation")
     with pytest.raises(ct.InvalidInputError, match="valid: .*socp.*toppra-lp"):
         ct.solve(problem, "nope")
     with pytest.raises(ct.InvalidInputError, match="valid: .*CLARABEL"):
@@ -138,7 +138,7 @@ def test_other_conic_solver_gives_same_optimum(two_link, circle) -> None:
     others = [s for s in conic_solvers() if s != "CLARABEL"]
     if not others:
         pytest.skip("no second conic solver installed")
-    problem = ct.Problem(two_link, circle, 200)
+    problem = ct.Problem(two_link, circle, 200, scheme="collocation")
     ref = ct.solve(problem, "socp").duration
     other = ct.solve(problem, "socp", solver=others[0])
     assert other.solver == others[0]
@@ -146,12 +146,13 @@ def test_other_conic_solver_gives_same_optimum(two_link, circle) -> None:
 
 
 # ----------------------------------------------------------------------------- toppra oracle
-def toppra_duration(robot: ct.Robot, path: ct.JointPath, n: int) -> float:
+def toppra_duration(robot: ct.Robot, path: ct.JointPath, n: int, scheme: str = "collocation") -> float:
     ta = pytest.importorskip("toppra")
     from cvxtopp.bench.toppra_adapter import seidel_duration, torque_constraint
 
     ta.setup_logging("WARNING")
-    return seidel_duration([torque_constraint(robot)], path, np.linspace(path.s_start, path.s_end, n + 1))
+    grid = np.linspace(path.s_start, path.s_end, n + 1)
+    return seidel_duration([torque_constraint(robot, scheme=scheme)], path, grid)
 
 
 @pytest.mark.parametrize("case", ["circle_results", "arm6_results"])
@@ -159,6 +160,27 @@ def test_toppra_lp_matches_toppra(case: str, request) -> None:
     problem, _, ra = request.getfixturevalue(case)
     reference = toppra_duration(problem.robot, problem.path, problem.N)
     assert abs(ra.duration / reference - 1) <= tol.ORACLE_DURATION_REL
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_interpolation_scheme_matches_toppra_interpolation(two_link, circle, seed: int) -> None:
+    """toppra-lp (both stage solvers) in our interpolation scheme equals toppra's Interpolation (seidel) on the
+    same grid; the SOCP, the optimum of the same discrete problem, is no slower."""
+    if seed == 0:
+        robot, path, n = two_link, circle, 1000
+    else:
+        robot, path, n = (
+            ct.Robot.arm6().with_limits(velocity_limits=None),
+            ct.JointPath.random_waypoints(6, seed=seed),
+            500,
+        )
+    problem = ct.Problem(robot, path, n, scheme="interpolation")
+    reference = toppra_duration(robot, path, n, scheme="interpolation")
+    for solver in (None, "exact"):
+        ra = ct.solve(problem, "toppra-lp", solver=solver, certify=False, reachable=False, trim=False)
+        assert abs(ra.duration / reference - 1) <= tol.ORACLE_DURATION_REL
+    socp = ct.solve(problem, "socp", certify=False)
+    assert socp.duration <= ra.duration * (1 + tol.SOCP_LE_RA_REL)
 
 
 def test_polish_removes_small_row_excess_exactly(circle_results) -> None:
@@ -180,7 +202,7 @@ def test_a_limit_breaking_solver_result_is_never_optimal(two_link, circle) -> No
 
     if "SCS" not in conic_solvers():
         pytest.skip("SCS not installed")
-    problem = ct.Problem(two_link, circle, 100)
+    problem = ct.Problem(two_link, circle, 100, scheme="collocation")
     with pytest.warns(UserWarning):
         result = ct.solve(problem, "socp", solver="SCS")
     violation = metrics.grid_violation(problem, result.profile)

@@ -102,7 +102,7 @@ def arm6_cases(arm6) -> dict:
                     coulomb=0.01 * arm6.torque_scale if friction != "none" else 0.0,
                     viscous=0.02 * arm6.torque_scale if friction == "viscous" else 0.0,
                 )
-                problem = ct.Problem(robot, path, N_ARM6)
+                problem = ct.Problem(robot, path, N_ARM6, scheme="collocation")
                 out[friction] = (problem, {m: solve(problem, m) for m in METHODS})
             cache[seed] = out
         return cache[seed]
@@ -195,7 +195,7 @@ def test_coulomb_toppra_convention_matches_toppra(two_link, circle) -> None:
     from cvxtopp.bench.toppra_adapter import torque_constraint
 
     robot = two_link.with_limits(coulomb=FC)
-    problem = ct.Problem(robot, circle, N_TWO_LINK, coulomb_convention="toppra")
+    problem = ct.Problem(robot, circle, N_TWO_LINK, coulomb_convention="toppra", scheme="collocation")
     reference = toppra_duration(problem, [torque_constraint(robot, coulomb=robot.coulomb)])
     ours = solve(problem, "toppra-lp").duration
     assert ours == pytest.approx(reference, rel=tol.ORACLE_DURATION_REL)
@@ -203,20 +203,21 @@ def test_coulomb_toppra_convention_matches_toppra(two_link, circle) -> None:
     assert socp <= ours * (1 + tol.SOCP_LE_RA_REL)
     # the conservative convention only shrinks bands, so its (global) SOCP optimum is never faster. Not
     # asserted for TOPP-RA: its greedy profile is not monotone in the limits (here it is 0.4 % *faster*).
-    conservative = ct.Problem(robot, circle, N_TWO_LINK)
+    conservative = ct.Problem(robot, circle, N_TWO_LINK, scheme="collocation")
     assert np.any(conservative.rows.hi < problem.rows.hi - 1e-3)  # the conventions differ on this grid
     assert solve(conservative, "socp").duration >= socp * (1 - tol.FRICTION_ORDER_REL)
 
 
-@pytest.mark.parametrize("scheme", ["collocation", "midpoint"])
+@pytest.mark.parametrize("scheme", ["collocation", "midpoint", "interpolation"])
 def test_linearised_rows_are_an_inner_approximation(two_link, circle, scheme: str) -> None:
-    """Random (u, x): wherever the linearised stage rows hold, the true rows with √b̂ hold too; and at
-    b̂ = b̄ the tangent and the chords through b̄ reproduce √b̄ exactly."""
+    """Random (u, x): wherever the linearised stage rows hold, the true rows with √ terms hold too (with the
+    interpolation scheme half of the √ terms are taken at the interval's far end, b_k + 2Δ_k·u)."""
     problem = ct.Problem(two_link.with_limits(coulomb=FC, viscous=KV), circle, 20, scheme=scheme)
     rows = problem.rows
     rng = np.random.default_rng(5)
-    b_bar = rng.uniform(0.5, 12.0, problem.N)
-    data = linearised_stage_data(problem, b_bar)
+    b_grid = rng.uniform(0.5, 12.0, problem.N + 1)
+    b_bar = problem.b_hat(b_grid)
+    data = linearised_stage_data(problem, b_grid)
     _, w1 = problem.weights
     du = 2.0 * problem.delta * w1
     accepted = 0
@@ -226,30 +227,34 @@ def test_linearised_rows_are_an_inner_approximation(two_link, circle, scheme: st
         lin = data.Au[k][None, :] * u[:, None] + data.Ax[k][None, :] * x[:, None]
         ok = np.all((lin >= data.lo[k]) & (lin <= data.hi[k]), axis=1)
         bh = x + du[k] * u
-        ok &= bh >= 0.0
-        true = rows.F[k] * u[:, None] + rows.G[k] * bh[:, None] + rows.H[k] * np.sqrt(np.maximum(bh, 0))[:, None]
+        ok &= (bh[:, None] + rows.E[k][None, :] * u[:, None] >= 0.0).all(axis=1)
+        true = rows.value(u, bh, slice(k, k + 1))
         excess = np.maximum(true - rows.hi[k], rows.lo[k] - true)
         assert excess[ok].max(initial=-np.inf) <= tol.LINEARISATION_SOUND
         accepted += int(ok.sum())
     assert accepted > 1000  # the test sampled the linearised feasible sets, not only their outside
 
-    # exactness at b̄ (u = 0, x = b̄, so b̂ = b̄ in both schemes): the tangent row and the smallest chord
-    # reproduce G·b̄ + H·√b̄; the constant part of each √ model sits in the bound shift
-    n_sqrt = 2
-    n_lin = rows.F.shape[1] - n_sqrt
-    per_row = (data.Au.shape[1] - n_lin) // n_sqrt
-    for j in range(n_sqrt):
+    # exactness on the grid profile b̄ (u = a_k, x = b_k): the tangent row and the smallest chord reproduce the
+    # row's linear part + H·√(its own point's b); the constant part of each √ model sits in the bound shift
+    u0, x0 = np.diff(b_grid) / (2.0 * problem.delta), b_grid[:-1]
+    arg = rows.sqrt_arg(u0, problem.b_hat(b_grid))
+    lin_part = rows.F * u0[:, None] + rows.G * problem.b_hat(b_grid)[:, None]
+    cols = np.flatnonzero((rows.H != 0).any(axis=0))
+    n_lin = rows.F.shape[1] - cols.size
+    per_row = (data.Au.shape[1] - n_lin) // cols.size
+    for i, j in enumerate(cols):
         H = rows.H[:, j]
-        first = n_lin + j * per_row
-        tangent = data.Ax[:, first] * b_bar + (rows.hi[:, j] - data.hi[:, first])
-        truth = rows.G[:, j] * b_bar + H * np.sqrt(b_bar)
+        first = n_lin + i * per_row
+        model = data.Au[:, first:] * u0[:, None] + data.Ax[:, first:] * x0[:, None]
+        tangent = model[:, 0] + (rows.hi[:, j] - data.hi[:, first])
+        truth = lin_part[:, j] + H * np.sqrt(arg[:, j])
         np.testing.assert_allclose(tangent, truth, rtol=0, atol=1e-12)
         chords = slice(first + 1, first + per_row)
         shift = np.where((H > 0)[:, None], rows.lo[:, [j]] - data.lo[:, chords], rows.hi[:, [j]] - data.hi[:, chords])
-        value = data.Ax[:, chords] * b_bar[:, None] + shift  # G·b̄ + H·ℓ_i(b̄)
+        value = model[:, 1:per_row] + shift  # linear part + H·ℓ_i(b̄)
         nonzero = np.abs(H) > 1e-6  # where q′_j ≈ 0, H·ℓ is lost in rounding against G·b̄
-        ell = (value[nonzero] - (rows.G[nonzero, j] * b_bar[nonzero])[:, None]) / H[nonzero, None]
-        np.testing.assert_allclose(ell.min(axis=1), np.sqrt(b_bar[nonzero]), rtol=1e-12)
+        ell = (value[nonzero] - lin_part[nonzero, j][:, None]) / H[nonzero, None]
+        np.testing.assert_allclose(ell.min(axis=1), np.sqrt(arg[nonzero, j]), rtol=1e-12)
 
 
 def test_robot_from_urdf_reads_friction_tags() -> None:
@@ -271,7 +276,9 @@ def test_robot_from_urdf_reads_friction_tags() -> None:
 def test_heavy_viscous_friction_first_tangents_are_lowered(two_link, circle, two_link_cases) -> None:
     """K_v = (10, 5): the tangents at the Coulomb-only optimum leave no admissible profile; both methods lower
     the linearisation point and still return a feasible, converged profile (SOCP ≤ RA)."""
-    problem = ct.Problem(two_link.with_limits(coulomb=FC, viscous=(10.0, 5.0)), circle, N_TWO_LINK)
+    problem = ct.Problem(
+        two_link.with_limits(coulomb=FC, viscous=(10.0, 5.0)), circle, N_TWO_LINK, scheme="collocation"
+    )
     results = {m: solve(problem, m) for m in METHODS}
     for method, result in results.items():
         assert any("÷4" in note for note in result.notes), (method, result.notes)
@@ -296,7 +303,9 @@ def test_socp_friction_iterations_count_every_solve(monkeypatch, two_link, circl
             return out
 
         monkeypatch.setattr(cls, "solve", recording)
-    problem = ct.Problem(two_link.with_limits(coulomb=FC, viscous=(10.0, 5.0)), circle, N_TWO_LINK)
+    problem = ct.Problem(
+        two_link.with_limits(coulomb=FC, viscous=(10.0, 5.0)), circle, N_TWO_LINK, scheme="collocation"
+    )
     result = ct.solve(problem, "socp")
     assert any("÷4" in note for note in result.notes)
     assert any(not out.ok for out in outcomes)  # the case has failed solves
@@ -322,7 +331,7 @@ def test_socp_keeps_the_best_iterate_when_a_later_solve_fails(two_link, circle, 
     from cvxtopp.errors import SolverError
     from cvxtopp.formulations import socp as socp_module
 
-    problem = ct.Problem(two_link.with_limits(coulomb=FC, viscous=KV), circle, 40)
+    problem = ct.Problem(two_link.with_limits(coulomb=FC, viscous=KV), circle, 40, scheme="collocation")
     calls = {"n": 0}
     original = socp_module.SocpModel._solve_once
 

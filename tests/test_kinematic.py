@@ -51,7 +51,7 @@ def test_velocity_and_acceleration_limits_match_toppra(kinematic_robot, random6,
     pytest.importorskip("toppra")
     import toppra.constraint as constraint
 
-    problem = ct.Problem(kinematic_robot, random6, N, sd_start=boundary[0], sd_end=boundary[1])
+    problem = ct.Problem(kinematic_robot, random6, N, sd_start=boundary[0], sd_end=boundary[1], scheme="collocation")
     limits = [
         constraint.JointVelocityConstraint(kinematic_robot.velocity_limits),
         constraint.JointAccelerationConstraint(
@@ -73,14 +73,14 @@ def test_velocity_and_acceleration_limits_match_toppra(kinematic_robot, random6,
 
 def test_velocity_cap_is_b_upper(kinematic_robot, random6) -> None:
     """b ≤ (v_j/|q′_j|)² at every grid point, computed here from the path."""
-    problem = ct.Problem(kinematic_robot, random6, 50)
+    problem = ct.Problem(kinematic_robot, random6, 50, scheme="collocation")
     expected = np.min((kinematic_robot.velocity_limits / np.abs(random6.dq(problem.s))) ** 2, axis=1)
     np.testing.assert_allclose(problem.b_upper, np.minimum(expected, problem.b_upper.max()), rtol=1e-12)
 
 
 def test_boundary_velocities_two_link(two_link, circle) -> None:
-    rest = ct.Problem(two_link, circle, N)
-    moving = ct.Problem(two_link, circle, N, sd_start=3.0, sd_end=2.0)
+    rest = ct.Problem(two_link, circle, N, scheme="collocation")
+    moving = ct.Problem(two_link, circle, N, sd_start=3.0, sd_end=2.0, scheme="collocation")
     for method in ("socp", "toppra-lp"):
         result = solve(moving, method)
         assert result.sd[0] == pytest.approx(3.0, abs=1e-12) and result.sd[-1] == pytest.approx(2.0, abs=1e-12)
@@ -93,7 +93,7 @@ def test_boundary_velocities_two_link(two_link, circle) -> None:
 @pytest.mark.parametrize("method", ["socp", "toppra-lp"])
 def test_unreachable_end_velocity_raises_where(two_link, circle, method: str) -> None:
     """ṡ_end = 20 (the circle's profile peaks near 4): K_{N−1} is already empty."""
-    problem = ct.Problem(two_link, circle, N, sd_end=20.0)
+    problem = ct.Problem(two_link, circle, N, sd_end=20.0, scheme="collocation")
     with pytest.raises(InfeasibleError) as info:
         solve(problem, method)
     err = info.value
@@ -105,16 +105,16 @@ def test_unreachable_end_velocity_raises_where(two_link, circle, method: str) ->
 
 @pytest.mark.parametrize("method", ["socp", "toppra-lp"])
 def test_unbrakeable_start_velocity_raises_at_the_start(two_link, circle, method: str) -> None:
-    problem = ct.Problem(two_link, circle, N, sd_start=20.0)
+    problem = ct.Problem(two_link, circle, N, sd_start=20.0, scheme="collocation")
     with pytest.raises(InfeasibleError) as info:
         solve(problem, method)
     assert info.value.index == 0
 
 
 def test_boundary_velocity_above_the_velocity_limit_is_invalid(kinematic_robot, random6) -> None:
-    cap = float(np.sqrt(ct.Problem(kinematic_robot, random6, 20).b_upper[0]))
+    cap = float(np.sqrt(ct.Problem(kinematic_robot, random6, 20, scheme="collocation").b_upper[0]))
     with pytest.raises(InvalidInputError, match="sd_start"):
-        ct.Problem(kinematic_robot, random6, 20, sd_start=1.01 * cap)
+        ct.Problem(kinematic_robot, random6, 20, sd_start=1.01 * cap, scheme="collocation")
 
 
 # ---------------------------------------------------------------------------------------------------- CLI
@@ -158,7 +158,7 @@ def test_friction_with_kinematic_limits_and_moving_ends(random6) -> None:
     ends: every limit holds when recomputed from (s, ṡ), and SOCP ≤ RA."""
     arm = ct.Robot.arm6(acceleration_limits=ACC)
     robot = arm.with_limits(coulomb=0.01 * arm.torque_scale, viscous=0.02 * arm.torque_scale)
-    problem = ct.Problem(robot, random6, 60, sd_start=0.05, sd_end=0.02)
+    problem = ct.Problem(robot, random6, 60, sd_start=0.05, sd_end=0.02, scheme="collocation")
     results = {
         m: ct.solve(problem, m, **({"reachable": False} if m == "toppra-lp" else {})) for m in ("socp", "toppra-lp")
     }

@@ -83,7 +83,7 @@ def test_coefficients_match_crba_nle_gravity(robot_name: str, request) -> None:
 
 
 def test_rnea_matches_linear_model_at_constraint_points(circle, two_link) -> None:
-    problem = ct.Problem(two_link, circle, 50)
+    problem = ct.Problem(two_link, circle, 50, scheme="collocation")
     a = np.linspace(-3, 3, 50)
     b = np.linspace(0.1, 2, 50)
     p = problem.points

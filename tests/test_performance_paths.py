@@ -28,7 +28,7 @@ def _set_scale(*arrays: np.ndarray) -> float:
 
 @pytest.fixture(scope="module")
 def circle100(two_link, circle) -> ct.Problem:
-    return ct.Problem(two_link, circle, 100)
+    return ct.Problem(two_link, circle, 100, scheme="collocation")
 
 
 @pytest.fixture(scope="module")
@@ -39,7 +39,7 @@ def arm6_vel_midpoint() -> ct.Problem:
 
 @pytest.fixture(scope="module")
 def arm6_torque(arm6, random6) -> ct.Problem:
-    return ct.Problem(arm6, random6, 120)
+    return ct.Problem(arm6, random6, 120, scheme="collocation")
 
 
 # ---------------------------------------------------------------------------------------------- exact backend
@@ -153,7 +153,7 @@ def test_exact_backend_rejects_options(circle100) -> None:
 
 def test_exact_reports_infeasible_like_cvxpy(two_link, circle) -> None:
     weak = two_link.with_limits(torque_limits=np.array([1.0, 1.0]))  # cannot even hold the arm up
-    problem = ct.Problem(weak, circle, 40)
+    problem = ct.Problem(weak, circle, 40, scheme="collocation")
     with pytest.raises(ct.CvxtoppError) as exact_err:
         ct.solve(problem, "toppra-lp", solver="exact")
     with pytest.raises(ct.CvxtoppError) as cvx_err:
@@ -187,7 +187,7 @@ def test_direct_socp_equals_cvxpy_model(case: str, request) -> None:
 
 def test_direct_socp_on_velocity_capped_arm6_is_solved() -> None:
     """The case that ended "AlmostSolved" on most seeds before the scaled, pruned direct build."""
-    problem = ct.Problem(ct.Robot.arm6(), ct.JointPath.random_waypoints(6, seed=2), 300)
+    problem = ct.Problem(ct.Robot.arm6(), ct.JointPath.random_waypoints(6, seed=2), 300, scheme="collocation")
     result = ct.solve(problem, "socp")
     assert result.solver_status == "Solved" and result.status == "optimal"
     assert metrics.grid_violation(problem, result.profile) <= tol.GRID_VIOLATION
@@ -272,7 +272,7 @@ def test_caps_far_above_the_feasible_intervals_are_a_certified_relaxation() -> N
     """Velocity caps that K ∩ L keeps b far below (near the path ends) are dropped; same optimum, certified."""
     import cvxtopp.formulations.socp as socp
 
-    problem = ct.Problem(ct.Robot.arm6(), ct.JointPath.random_waypoints(6, seed=2), 2000)
+    problem = ct.Problem(ct.Robot.arm6(), ct.JointPath.random_waypoints(6, seed=2), 2000, scheme="collocation")
     direct = DirectClarabelSocp(problem)
     caps = direct._relaxed_caps
     assert direct.intervals is not None and caps.size > 0
@@ -374,7 +374,7 @@ def test_retried_forward_steps_count_in_iterations_and_time(monkeypatch, circle1
 def test_exact_backend_under_friction_passes(two_link, circle) -> None:
     """The linearised friction passes (toppra_friction) run on any stage backend: exact equals CVXPY."""
     robot = two_link.with_limits(coulomb=np.array([1.0, 0.5]), viscous=np.array([0.8, 0.4]))
-    problem = ct.Problem(robot, circle, 40)
+    problem = ct.Problem(robot, circle, 40, scheme="collocation")
     exact = ct.solve(problem, "toppra-lp", solver="exact")
     cvx = ct.solve(problem, "toppra-lp")
     assert exact.status == cvx.status == "optimal"
@@ -409,7 +409,7 @@ def test_compiled_polish_equals_python_sweeps(arm6_torque) -> None:
 def arm6_split() -> ct.Problem:
     """Torque limits only, N = 400: with 100-stage spans it has reachability-limited cuts, some not binding."""
     robot = ct.Robot.arm6(velocity_limits=np.inf)
-    return ct.Problem(robot, ct.JointPath.random_waypoints(6, n_waypoints=6, seed=3), 400)
+    return ct.Problem(robot, ct.JointPath.random_waypoints(6, n_waypoints=6, seed=3), 400, scheme="collocation")
 
 
 needs_split = pytest.mark.skipif(not stage_exact.HAVE_NUMBA, reason="the split solve needs the exact sets (numba)")
@@ -455,7 +455,9 @@ def test_split_solve_is_certified_against_the_cvxpy_optimum(monkeypatch, arm6_sp
     result = ct.solve(problem, "socp")
     assert any("spans; certified" in note for note in result.notes)
     off = ct.solve(problem, "socp", socp_split=False)
-    assert not off.notes and off.duration == pytest.approx(result.duration, rel=tol.FAST_PATH_DURATION_REL)
+    assert not any("spans" in note for note in off.notes) and off.duration == pytest.approx(
+        result.duration, rel=tol.FAST_PATH_DURATION_REL
+    )
 
 
 @needs_split
@@ -583,7 +585,7 @@ def test_split_cuts_on_velocity_plateaus_and_needs_slack(monkeypatch) -> None:
 
     _spans(monkeypatch)
     robot = ct.Robot.arm6(velocity_limits=np.full(6, 0.05))
-    problem = ct.Problem(robot, ct.JointPath.random_waypoints(6, n_waypoints=6, seed=3), 400)
+    problem = ct.Problem(robot, ct.JointPath.random_waypoints(6, n_waypoints=6, seed=3), 400, scheme="collocation")
     direct = DirectClarabelSocp(problem)
     inner = direct.cuts[1:-1]
     assert inner.size >= 2
@@ -612,7 +614,7 @@ def test_polish_passes_a_pinch_of_the_maximum_velocity_curve(monkeypatch) -> Non
     leaves that interval empty by 2.2e-13. The polish takes the midpoint, so the split is certified."""
     _spans(monkeypatch)
     robot = ct.Robot.arm6(velocity_limits=np.inf, acceleration_limits=3.0)
-    problem = ct.Problem(robot, ct.JointPath.random_waypoints(6, n_waypoints=6, seed=3), 400)
+    problem = ct.Problem(robot, ct.JointPath.random_waypoints(6, n_waypoints=6, seed=3), 400, scheme="collocation")
     direct = DirectClarabelSocp(problem)
     direct.solve()
     assert direct.attempts[-1].startswith("split:") and "spans" in direct.attempts[-1]

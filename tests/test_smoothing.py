@@ -135,7 +135,7 @@ def test_switches_of_the_seed_optimum_do_not_depend_on_N(two_link, circle) -> No
     # s≈1.14 (3–6 % of the s̈ range) may or may not count, depending on how the grid falls
     found = []
     for N in (200, 400, 800):
-        res = ct.solve(ct.Problem(two_link, circle, N), "socp")
+        res = ct.solve(ct.Problem(two_link, circle, N, scheme="collocation"), "socp")
         switches = detect_switches(res.profile)
         assert not any(sw.s < 0.3 for sw in switches)
         found.append([sw.s for sw in switches if sw.relative > 0.1])
@@ -156,7 +156,7 @@ SEED = {"original": 1.4788, "bezier": 1.5048, "improved-bezier": 1.4975}
 
 @pytest.fixture(scope="module")
 def seed_problem(two_link, circle) -> ct.Problem:
-    return ct.Problem(two_link, circle, 1000)
+    return ct.Problem(two_link, circle, 1000, scheme="collocation")
 
 
 @pytest.fixture(scope="module")
@@ -224,7 +224,7 @@ def test_seed_kink_is_order_delta(two_link, circle) -> None:
     # re-solves it) falls like Δ (÷4 when N grows ×4), which a switch would not do
     jumps = []
     for N in (500, 2000):
-        pb = ct.Problem(two_link, circle, N)
+        pb = ct.Problem(two_link, circle, N, scheme="collocation")
         prof = ct.solve(pb, "socp").profile
         k = int(np.argmin(np.abs(pb.s - 0.088)))
         gain = np.abs(pb.nodes.m[1:-1]) / pb.robot.torque_scale
@@ -261,7 +261,9 @@ def test_switch_near_a_path_end(end: str) -> None:
     # unit mass on a line, L = 2, F = 3: with b = 1.88·F·L at one end, the single switch falls 3 % of the path
     # from that end (node 6 of 200), where one side has only a few points
     force, length = 3.0, 2.0
-    pb = ct.Problem(unit_mass(force), line(length), 200, **{end: math.sqrt(1.88 * force * length)})
+    pb = ct.Problem(
+        unit_mass(force), line(length), 200, **{end: math.sqrt(1.88 * force * length)}, scheme="collocation"
+    )
     base = ct.solve(pb, "socp")
     (sw,) = detect_switches(base.profile)
     assert min(sw.first, pb.N - sw.first) == 6
@@ -281,7 +283,7 @@ def test_switch_near_a_path_end(end: str) -> None:
 def test_close_switches() -> None:
     # a feasible bang–bang profile with three switches 10 nodes apart (peak, notch, peak): |τ| = |s̈| ≤ 3
     force, length, n = 3.0, 2.0, 200
-    pb = ct.Problem(unit_mass(force), line(length), n)
+    pb = ct.Problem(unit_mass(force), line(length), n, scheme="collocation")
     a = np.concatenate([np.full(90, force), np.full(10, -force), np.full(10, force), np.full(90, -force)])
     b = np.concatenate([[0.0], np.cumsum(2.0 * a * np.diff(pb.s))])
     b[-1] = 0.0  # exact zero (the sum is zero up to rounding)
@@ -309,7 +311,7 @@ def test_smoothing_with_viscous_friction(method: str) -> None:
     # the seed's circle with Coulomb and viscous friction: the local re-solves linearise √b̂ from above
     # (convex–concave iterations), and the result is judged by the exact rows
     robot = ct.Robot.two_link(coulomb=(1.0, 0.5), viscous=(2.0, 1.0))
-    pb = ct.Problem(robot, ct.JointPath.two_link_circle(), 300)
+    pb = ct.Problem(robot, ct.JointPath.two_link_circle(), 300, scheme="collocation")
     assert pb.rows.has_sqrt
     base = ct.solve(pb, method)
     out = smooth(base, "improved-bezier")
@@ -323,7 +325,7 @@ def test_smoothing_with_viscous_friction(method: str) -> None:
 def test_smoothing_with_viscous_friction_seed_grid(method: str) -> None:
     """The same at N = 1000 (run with -m slow): the whole-profile jump reaches the seed bar."""
     robot = ct.Robot.two_link(coulomb=(1.0, 0.5), viscous=(2.0, 1.0))
-    pb = ct.Problem(robot, ct.JointPath.two_link_circle(), 1000)
+    pb = ct.Problem(robot, ct.JointPath.two_link_circle(), 1000, scheme="collocation")
     base = ct.solve(pb, method)
     for name in ("bezier", "improved-bezier"):
         out = smooth(base, name)
@@ -336,7 +338,7 @@ def test_smoothing_with_viscous_friction_seed_grid(method: str) -> None:
 
 
 def test_smooth_socp_at_the_improved_jump_wins_on_duration(two_link, circle) -> None:
-    pb = ct.Problem(two_link, circle, 600)
+    pb = ct.Problem(two_link, circle, 600, scheme="collocation")
     base = ct.solve(pb, "socp")
     imp = smooth(base, "improved-bezier")
     delta = metrics.torque_jump(pb, imp.profile)
@@ -351,7 +353,7 @@ def test_smooth_socp_at_the_improved_jump_wins_on_duration(two_link, circle) -> 
 
 @pytest.mark.parametrize("bad", [None, 0.0, -1.0, float("nan"), "x"])
 def test_smooth_socp_needs_a_positive_max_jump(two_link, circle, bad) -> None:
-    pb = ct.Problem(two_link, circle, 50)
+    pb = ct.Problem(two_link, circle, 50, scheme="collocation")
     options = {} if bad is None else {"max_jump": bad}
     with pytest.raises(ct.InvalidInputError, match="max_jump"):
         ct.solve(pb, "smooth-socp", **options)
@@ -362,7 +364,7 @@ def test_smooth_socp_needs_a_positive_max_jump(two_link, circle, bad) -> None:
 
 def _check_random(robot: ct.Robot, seed: int, method: str, N: int) -> tuple[float, float]:
     path = ct.JointPath.random_waypoints(robot.dof, n_waypoints=6, seed=seed)
-    pb = ct.Problem(robot, path, N)
+    pb = ct.Problem(robot, path, N, scheme="collocation")
     options = {"reachable": False} if method == "toppra-lp" else {}
     base = ct.solve(pb, method, **options)
     jump0 = metrics.torque_jump(pb, base.profile)
@@ -436,7 +438,7 @@ def test_figures_write_pngs(seed_results, two_link, circle, tmp_path) -> None:
         figures.torque_figure([rs[0], rs[2]], tmp_path / "tau.png", dt=5e-3),
     ]
     # the report's entry point, on a small problem
-    pb = ct.Problem(two_link, circle, 200)
+    pb = ct.Problem(two_link, circle, 200, scheme="collocation")
     base = ct.solve(pb, "socp")
     profiles = [base.profile, *(smooth(base, m).profile for m in ("bezier", "improved-bezier"))]
     paths += figures.smoothing_figures(pb, *profiles, tmp_path / "report")

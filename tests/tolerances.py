@@ -41,6 +41,12 @@ SOCP_ACCURACY_REL = 2e-5
 #: toppra-lp vs toppra (seidel) on a joint-space cusp (q′ = 0 for all joints): measured 8e-6 (N=60) and
 #: 1.4e-5 (N=61); toppra-lp's CVXPY and exact backends agree with each other to 2e-7 there.
 CUSP_ORACLE_REL = 5e-5
+#: toppra-lp (trimmed targets) vs the SOCP on that cusp: measured 1.5e-4 (N=60: the SOCP's feasibility polish
+#: moves b by 1.3 % there, toppra-lp is the shorter) and 1.6e-6 (N=61).
+CUSP_SOCP_REL = 5e-4
+#: toppra-lp vs the SOCP where the plain greedy pass stalls (arm6, random:5, no velocity limits, N=500):
+#: measured 3.0e-7 with either stage solver (the plain pass: 7.9e-3, three stops).
+STALL_SOCP_REL = 2e-6
 #: exact stage LPs (Fourier–Motzkin) and the MVC projection vs scipy's HiGHS, absolute (rows normalised, b = O(1)).
 EXACT_VS_HIGHS = 1e-9
 #: exact backend vs the CVXPY+Clarabel stage path: sets and profile, absolute, relative to max(1, max|K|).
@@ -62,3 +68,6 @@ SMOOTH_JUMP_MAX = 0.1
 SMOOTH_SOCP_REL = 1e-6
 #: property tests: a toppra-lp duration more than this far above the SOCP's (same grid) must carry the stall note.
 GREEDY_GAP_FLAG = 0.5
+
+#: a certified result's largest excess of any limit between grid points (cvxtopp.feasibility.CONTINUOUS_LIMIT)
+CONTINUOUS_LIMIT = 1e-6

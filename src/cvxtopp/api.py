@@ -6,6 +6,7 @@ import logging
 import warnings
 from dataclasses import replace
 
+from .certify import certified_solve, checked
 from .formulations import available_methods, get_formulation
 from .formulations.base import InaccurateWarning
 from .metrics import grid_violation
@@ -20,7 +21,14 @@ __all__ = ["solve", "available_methods", "GRID_VIOLATION_LIMIT"]
 GRID_VIOLATION_LIMIT = 1e-6
 
 
-def solve(problem: Problem, method: str = "socp", solver: str | None = None, **options: object) -> Result:
+def solve(
+    problem: Problem,
+    method: str = "socp",
+    solver: str | None = None,
+    *,
+    certify: bool | None = None,
+    **options: object,
+) -> Result:
     """Compute the time-optimal time law of ``problem`` with the formulation ``method``.
 
     Parameters
@@ -30,6 +38,11 @@ def solve(problem: Problem, method: str = "socp", solver: str | None = None, **o
         A name from :func:`available_methods` (``"socp"``, ``"toppra-lp"``, …).
     solver : str, optional
         Solver name for that method (CVXPY solver names; ``"exact"`` for toppra-lp when available).
+    certify : bool, optional
+        Make the profile keep every limit on every whole interval (:func:`cvxtopp.certify.certified_solve`).
+        Default: True for the ``interpolation`` scheme (the Problem's default), False for ``collocation`` and
+        ``midpoint``, whose results are then marked ``feasibility="grid-only"`` when the dense check finds an
+        excess between grid points.
     **options
         Method-specific options (see each formulation's docstring).
 
@@ -43,8 +56,15 @@ def solve(problem: Problem, method: str = "socp", solver: str | None = None, **o
     """
     from .scaling import solve_normalised  # solves on s/λ with max|q′| = 1 when that is better conditioned
 
-    result = solve_normalised(problem, get_formulation(method), solver=solver, **options)
-    violation = grid_violation(problem, result.profile)
+    formulation = get_formulation(method)
+
+    def run(p: Problem) -> Result:
+        return solve_normalised(p, formulation, solver=solver, **options)
+
+    if certify is None:
+        certify = problem.scheme == "interpolation"
+    result = certified_solve(problem, run) if certify else checked(run(problem))
+    violation = grid_violation(result.problem, result.profile)
     if violation > GRID_VIOLATION_LIMIT:
         msg = (
             f"{result.method}/{result.solver}: the profile exceeds a limit by {violation:.3g} (relative to the"

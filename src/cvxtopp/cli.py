@@ -110,7 +110,18 @@ def _add_problem_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--robot", default="two-link", help="two-link | arm6 | urdf:PATH (default two-link)")
     p.add_argument("--path", default="circle", help="circle | waypoints:CSV | random:SEED (default circle)")
     p.add_argument("--grid", type=int, default=1000, help="number of uniform intervals N (default 1000)")
-    p.add_argument("--scheme", default="collocation", help="collocation | midpoint")
+    p.add_argument(
+        "--scheme",
+        default="interpolation",
+        help="interpolation (default: certified between grid points) | collocation | midpoint (grid-feasible only)",
+    )
+    p.add_argument(
+        "--no-certify",
+        dest="certify",
+        action="store_false",
+        default=None,
+        help="with interpolation: no exchange rounds (the limits hold at both ends of each interval only)",
+    )
     p.add_argument("--sd-start", type=float, default=0.0, help="ṡ at the start [path units/s]")
     p.add_argument("--sd-end", type=float, default=0.0, help="ṡ at the end [path units/s]")
     p.add_argument("--torque-scale", type=float, default=1.0, help="multiply the torque limits by F")
@@ -177,7 +188,7 @@ def _solve_command(args: argparse.Namespace) -> int:
         options["max_jump"] = args.max_jump
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        result = solve(problem, method=args.method, solver=args.solver, **options)
+        result = solve(problem, method=args.method, solver=args.solver, certify=args.certify, **options)
         if args.smooth != "none":
             from .smoothing import smooth
 
@@ -186,8 +197,8 @@ def _solve_command(args: argparse.Namespace) -> int:
     values = {
         "torque_jump": metrics.torque_jump(problem, result.profile),
         "torque_rate": metrics.torque_rate(problem, traj),
-        "grid_violation": metrics.grid_violation(problem, result.profile),
-        "continuous_violation": metrics.continuous_violation(problem, traj),
+        "grid_violation": metrics.grid_violation(result.problem, result.profile),
+        "continuous_violation": metrics.continuous_violation(problem, result.profile),
     }
     if args.trajectory_csv:
         traj.to_csv(args.trajectory_csv)
@@ -201,6 +212,9 @@ def _solve_command(args: argparse.Namespace) -> int:
             "grid": problem.N,
             "solver": result.solver,
             "status": result.status,
+            "feasibility": result.feasibility,
+            "exchange_rounds": result.exchange_rounds,
+            "interior_rows": len(result.problem.interior),
             "solver_status": result.solver_status,
             "duration": result.duration,
             **values,
@@ -223,14 +237,23 @@ def _solve_command(args: argparse.Namespace) -> int:
         print(f"  torque_jump         {values['torque_jump']:.4g}")
         print(f"  torque_rate         {values['torque_rate']:.4g} 1/s")
         print(f"  grid_violation      {values['grid_violation']:.3g}")
-        print(f"  continuous_violation {values['continuous_violation']:.3g} (RNEA, dt={args.dt:g} s)")
+        cv = values["continuous_violation"]
+        print(f"  continuous_violation {cv:.3g} (RNEA on every interval; {result.feasibility})")
         tm = result.timings
         parts = [("coefficients", tm.coefficients_s), ("build", tm.build_s), ("solve", tm.solve_s)]
         parts += [("smoothing", tm.smoothing_s)] if tm.smoothing_s else []
+        parts += [("check", tm.check_s)] if tm.check_s else []
         split = ", ".join(f"{k} {v * 1e3:.1f}" for k, v in parts)
         print(f"  time                {tm.total_s * 1e3:.1f} ms ({split})")
         for note in result.notes:
             print(f"  note: {note}")
+    if result.feasibility == "grid-only":
+        print(
+            f"cvxtopp: warning: grid-feasible only: between grid points a limit is exceeded by"
+            f" {values['continuous_violation']:.3g} of itself ({problem.scheme}); the default interpolation scheme"
+            " is certified",
+            file=sys.stderr,
+        )
     if result.status == "inaccurate" and not args.accept_inaccurate:
         print(
             f"cvxtopp: inaccurate solver status {result.solver_status!r}; pass --accept-inaccurate to accept it",

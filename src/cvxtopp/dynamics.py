@@ -12,7 +12,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 
 from .path import JointPath
 from .robot import Robot
@@ -48,17 +47,8 @@ def path_coefficients(robot: Robot, path: JointPath, s: np.ndarray) -> PathCoeff
     """Evaluate q, q′, q″ and m, c, g at the points ``s`` (shape (P,)) with three RNEA calls each."""
     s = np.asarray(s, dtype=float).reshape(-1)
     q, dq, ddq = path.q(s), path.dq(s), path.ddq(s)
-    model = robot.model
-    data = model.createData()
-    n = model.nv
-    zero = np.zeros(n)
-    g = np.empty_like(q)
-    m = np.empty_like(q)
-    c = np.empty_like(q)
-    for i in range(s.shape[0]):
-        g[i] = pin.rnea(model, data, q[i], zero, zero)
-        m[i] = pin.rnea(model, data, q[i], zero, dq[i])
-        c[i] = pin.rnea(model, data, q[i], dq[i], ddq[i])
-    m -= g
-    c -= g
+    zero = np.zeros_like(q)
+    g = robot.inverse_dynamics(q, zero, zero)
+    m = robot.inverse_dynamics(q, zero, dq) - g
+    c = robot.inverse_dynamics(q, dq, ddq) - g
     return PathCoefficients(s=s, q=q, dq=dq, ddq=ddq, m=m, c=c, g=g)

@@ -7,8 +7,11 @@
 * ``torque_rate`` [1/s] = max |Δτ_j|/Δt / τmax_j over consecutive time samples.
 * ``grid_violation`` = max normalised excess of any limit row at the constraint points (torque rows:
   (|τ_j| − τmax_j)₊/τmax_j with the formulation's linear model), and of the velocity bound at the grid points.
-* ``continuous_violation`` = the same on dense time samples with τ re-evaluated by pinocchio RNEA from
-  (q, q̇, q̈)(t), independent of any linear model. It is O(Δ) for every grid method.
+* ``continuous_violation`` = the largest relative excess of any limit (torque with friction, joint velocity,
+  joint acceleration) anywhere on the path, τ re-evaluated by RNEA from (q, q̇, q̈)(s) on every whole interval
+  (:func:`cvxtopp.feasibility.dense_check`: 16 points per interval, local maxima, the path's breakpoints),
+  independent of any linear model. O(Δ) for collocation and midpoint, O(Δ²) for interpolation, ≤ 1e-6 for a
+  certified result.
 * ``gap`` = T / T_socp − 1 against the SOCP on the same grid.
 """
 
@@ -69,18 +72,11 @@ def grid_violation(problem: Problem, profile: Profile) -> float:
     return max(float(rows.max(initial=0.0)), float(velocity_excess(profile.b, problem.b_upper).max(initial=0.0)))
 
 
-def continuous_violation(problem: Problem, trajectory: Trajectory) -> float:
-    """Max normalised limit excess on the time samples, τ by RNEA + friction (dimensionless)."""
-    robot = problem.robot
-    tau = trajectory.tau
-    excess = np.maximum(tau - robot.torque_upper, robot.torque_lower - tau) / robot.torque_scale
-    worst = float(np.maximum(excess, 0.0).max(initial=0.0))
-    for values, limits in ((trajectory.dq, robot.velocity_limits), (trajectory.ddq, robot.acceleration_limits)):
-        finite = np.isfinite(limits)
-        if finite.any():
-            rel = np.abs(values[:, finite]) / limits[finite] - 1.0
-            worst = max(worst, float(np.maximum(rel, 0.0).max(initial=0.0)))
-    return worst
+def continuous_violation(problem: Problem, profile: Profile) -> float:
+    """Max relative limit excess anywhere between (and at) the grid points, by the dense RNEA check."""
+    from .feasibility import dense_check
+
+    return dense_check(problem, profile).worst
 
 
 def gap(duration: float, socp_duration: float) -> float:
@@ -111,5 +107,5 @@ def evaluate(result: Result, dt: float = 1e-3) -> Metrics:
         torque_jump=torque_jump(result.problem, result.profile),
         torque_rate=torque_rate(result.problem, traj),
         grid_violation=grid_violation(result.problem, result.profile),
-        continuous_violation=continuous_violation(result.problem, traj),
+        continuous_violation=continuous_violation(result.problem, result.profile),
     )

@@ -7,7 +7,7 @@ q′(s) = dq/ds and q″(s) = d²q/ds² evaluated analytically (never by finite 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -37,6 +37,8 @@ class JointPath:
         Number of joints n.
     name : str
         Label for reports.
+    breakpoints : ndarray, shape (B,)
+        Where q″ may have a kink (a spline's knots), for the continuous-time check; empty for smooth paths.
     """
 
     evaluate: Evaluator
@@ -44,6 +46,7 @@ class JointPath:
     s_end: float
     dof: int
     name: str = "path"
+    breakpoints: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.s_start) and np.isfinite(self.s_end)):
@@ -113,7 +116,7 @@ class JointPath:
         def evaluate(x: np.ndarray, order: int) -> np.ndarray:
             return derivs[order](x)
 
-        return cls(evaluate, float(s[0]), float(s[-1]), q.shape[1], name)
+        return cls(evaluate, float(s[0]), float(s[-1]), q.shape[1], name, breakpoints=s[1:-1].copy())
 
     @classmethod
     def from_csv(cls, path: str | Path, dof: int | None = None) -> JointPath:

@@ -4,14 +4,22 @@ Discretisation (DESIGN §1): b = ṡ² is piecewise linear in s and a = s̈ is c
 b_{k+1} = b_k + 2 a_k Δ_k. Constraint point k (k = 0…N−1) carries the pair (a_k, b̂_k) with
 
 * ``collocation``: point s_k, b̂_k = b_k (toppra's default for torque);
-* ``midpoint``: point s_{k+½}, b̂_k = (b_k + b_{k+1})/2 (Verscheure et al. 2009).
+* ``midpoint``: point s_{k+½}, b̂_k = (b_k + b_{k+1})/2 (Verscheure et al. 2009);
+* ``interpolation``: the rows of interval k hold at both of its ends with that interval's a_k, b̂_k = b_k
+  (Pham & Pham 2018, §VI "first-order interpolation"): the rows at s_{k+1} are written on (a_k, b_k) with
+  b(s_{k+1}) = b_k + 2Δ_k a_k, so point k carries 2r rows.
 
-Every limit is a normalised row  lo ≤ F·a + G·b̂ + H·√b̂ ≤ hi  (one row per joint and limit kind):
+Every limit is a normalised row  lo ≤ F·a + G·b̂ + H·√(b̂ + E·a) ≤ hi  (one row per joint and limit kind;
+E = 2(θ − w1)Δ_k moves the √ argument to the row's own point s_k + θΔ_k, and is 0 for the scheme's own point):
 
 * torque:  (τ_lower − g − τ_c) ≤ m·a + c·b̂ + K_v q′·√b̂ ≤ (τ_upper − g − τ_c), divided by τmax_j;
 * acceleration: −α_j ≤ q′_j·a + q″_j·b̂ ≤ α_j, divided by α_j (rows only for finite α_j).
 
 Joint velocity limits |q′_j|√b ≤ v_j become the upper bound ``b_upper`` at the grid points.
+
+``interior`` adds rows at points s_k + θΔ_k inside the intervals (:class:`InteriorPoints`, the exchange
+rounds of :mod:`cvxtopp.certify`): torque and acceleration rows as above, and velocity rows
+q′_j(s)²·b(s)/v_j² ≤ 1, all on the pair (a_k, b̂_k) of their interval.
 
 Coulomb friction τ_c = f_c·sign(q′) (ṡ ≥ 0 makes sign(q̇) = sign(q′)). Convention ``"conservative"``
 (the default): where q′_j is zero at the point or changes sign on the point's interval, the limit must
@@ -21,6 +29,7 @@ with sign(0) = 0, evaluated at the constraint point only (toppra's ``fs_coef``).
 
 from __future__ import annotations
 
+import copy
 import time
 from dataclasses import dataclass, field
 
@@ -31,9 +40,9 @@ from .errors import InvalidInputError
 from .path import JointPath
 from .robot import Robot
 
-__all__ = ["Problem", "ConstraintRows", "SCHEMES", "COULOMB_CONVENTIONS", "SD_CAP_JOINT_SPEED"]
+__all__ = ["Problem", "ConstraintRows", "InteriorPoints", "SCHEMES", "COULOMB_CONVENTIONS", "SD_CAP_JOINT_SPEED"]
 
-SCHEMES = ("collocation", "midpoint")
+SCHEMES = ("interpolation", "collocation", "midpoint")
 #: default scale-aware ṡ cap: the fastest joint of the path may move at most this fast [rad/s].
 SD_CAP_JOINT_SPEED = 1e3
 COULOMB_CONVENTIONS = ("conservative", "toppra")
@@ -41,16 +50,19 @@ COULOMB_CONVENTIONS = ("conservative", "toppra")
 
 @dataclass(frozen=True, eq=False)
 class ConstraintRows:
-    """Normalised limit rows lo ≤ F·a + G·b̂ + H·√b̂ ≤ hi at the N constraint points.
+    """Normalised limit rows lo ≤ F·a + G·b̂ + H·√(b̂ + E·a) ≤ hi at the N constraint points.
 
     Attributes
     ----------
     F, G, H, lo, hi : ndarray, shape (N, r)
-        Coefficients of a, b̂, √b̂ and the bounds, all divided by ``scale``.
+        Coefficients of a, b̂, √(b̂ + E·a) and the bounds, all divided by ``scale``.
+    E : ndarray, shape (N, r)
+        Coefficient of a inside the square root [path units]: the row's b(s) = b̂ + E·a at its own point
+        (0 for rows at the scheme's constraint point; empty (0, 0) means all zero).
     scale : ndarray, shape (r,)
         The limit each row was divided by (τmax_j or α_j).
     kind : tuple of str, length r
-        ``"torque"`` or ``"acceleration"`` for each row.
+        ``"torque"``, ``"acceleration"`` or ``"velocity"`` for each row.
     joint : ndarray of int, shape (r,)
         Joint index of each row.
     """
@@ -63,6 +75,21 @@ class ConstraintRows:
     scale: np.ndarray
     kind: tuple[str, ...]
     joint: np.ndarray
+    E: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+
+    def __post_init__(self) -> None:
+        if self.E.shape != self.F.shape:
+            object.__setattr__(self, "E", np.zeros_like(self.F))
+
+    @property
+    def shifted(self) -> bool:
+        """True when a √ term is taken at another point than the scheme's (E ≠ 0 where H ≠ 0)."""
+        return bool(np.any((self.E != 0.0) & (self.H != 0.0)))
+
+    def sqrt_arg(self, a: np.ndarray, b_hat: np.ndarray, at: slice = slice(None)) -> np.ndarray:
+        """b(s) = b̂ + E·a at each row's point, clipped at 0, shape (M, r) for a, b̂ of shape (M,)."""
+        a = np.asarray(a)[:, None]
+        return np.maximum(np.asarray(b_hat)[:, None] + self.E[at] * a, 0.0)
 
     @property
     def has_sqrt(self) -> bool:
@@ -70,18 +97,100 @@ class ConstraintRows:
         return bool(np.any(self.H != 0.0))
 
     def value(self, a: np.ndarray, b_hat: np.ndarray, at: slice = slice(None)) -> np.ndarray:
-        """Row values F·a + G·b̂ + H·√b̂ at the constraint points ``at`` (all by default).
+        """Row values F·a + G·b̂ + H·√(b̂ + E·a) at the constraint points ``at`` (all by default).
 
         a, b̂ have one entry per selected point, shape (M,); the result has shape (M, r). b̂ < 0 counts as 0.
         """
+        root = np.sqrt(self.sqrt_arg(a, b_hat, at)) if self.has_sqrt else 0.0
         a = np.asarray(a)[:, None]
         b_hat = np.maximum(np.asarray(b_hat), 0.0)[:, None]
-        return self.F[at] * a + self.G[at] * b_hat + self.H[at] * np.sqrt(b_hat)
+        return self.F[at] * a + self.G[at] * b_hat + self.H[at] * root
 
     def violation(self, a: np.ndarray, b_hat: np.ndarray, at: slice = slice(None)) -> np.ndarray:
         """Normalised violation max(v − hi, lo − v, 0) at the constraint points ``at``, shape (M, r)."""
         v = self.value(a, b_hat, at)
         return np.maximum(np.maximum(v - self.hi[at], self.lo[at] - v), 0.0)
+
+
+def _ints(values: object = ()) -> np.ndarray:
+    return np.asarray(values, dtype=int).reshape(-1)
+
+
+def _floats(values: object = ()) -> np.ndarray:
+    return np.asarray(values, dtype=float).reshape(-1)
+
+
+@dataclass(frozen=True, eq=False)
+class InteriorPoints:
+    """Points s_k + θ·Δ_k inside intervals where one limit channel gets a row of its own.
+
+    Attributes
+    ----------
+    stage : ndarray of int, shape (M,)
+        Interval index k of each point (0…N−1).
+    theta : ndarray, shape (M,)
+        Position in the interval, 0 ≤ θ ≤ 1.
+    channel : ndarray of int, shape (M,)
+        Index into :attr:`Problem.channels` (which limit, which joint).
+    """
+
+    stage: np.ndarray = field(default_factory=_ints)
+    theta: np.ndarray = field(default_factory=_floats)
+    channel: np.ndarray = field(default_factory=_ints)
+
+    def __post_init__(self) -> None:
+        stage, theta, channel = _ints(self.stage), _floats(self.theta), _ints(self.channel)
+        if not (stage.shape == theta.shape == channel.shape):
+            raise InvalidInputError("interior", (stage.shape, theta.shape, channel.shape), "need arrays of one length")
+        if theta.size and not (np.all(theta >= 0.0) and np.all(theta <= 1.0)):
+            raise InvalidInputError("interior.theta", float(theta[(theta < 0) | (theta > 1)][0]), "must lie in [0, 1]")
+        object.__setattr__(self, "stage", stage)
+        object.__setattr__(self, "theta", theta)
+        object.__setattr__(self, "channel", channel)
+
+    def __len__(self) -> int:
+        return int(self.stage.shape[0])
+
+    def merged(self, other: InteriorPoints) -> InteriorPoints:
+        """Both sets of points, each distinct (stage, θ, channel) once."""
+        key = np.unique(
+            np.column_stack(
+                [
+                    np.concatenate([self.stage, other.stage]),
+                    np.concatenate([self.theta, other.theta]),
+                    np.concatenate([self.channel, other.channel]),
+                ]
+            ),
+            axis=0,
+        )
+        return InteriorPoints(stage=key[:, 0].astype(int), theta=key[:, 1], channel=key[:, 2].astype(int))
+
+
+def _stack_rows(*blocks: ConstraintRows) -> ConstraintRows:
+    """The rows of several blocks side by side (same N)."""
+    return ConstraintRows(
+        **{name: np.hstack([getattr(b, name) for b in blocks]) for name in ("F", "G", "H", "lo", "hi", "E")},
+        scale=np.concatenate([b.scale for b in blocks]),
+        kind=tuple(k for b in blocks for k in b.kind),
+        joint=np.concatenate([b.joint for b in blocks]),
+    )
+
+
+def _trivial_rows(N: int, channels: list[tuple[str, int]], scale: np.ndarray) -> ConstraintRows:
+    """Rows −1 ≤ 0 ≤ 1 (always met) for ``channels`` at N points, to be filled where a point needs them."""
+    c = len(channels)
+    zero = np.zeros((N, c))
+    return ConstraintRows(
+        F=zero.copy(),
+        G=zero.copy(),
+        H=zero.copy(),
+        lo=-np.ones((N, c)),
+        hi=np.ones((N, c)),
+        scale=np.asarray(scale, dtype=float),
+        kind=tuple(k for k, _ in channels),
+        joint=np.asarray([j for _, j in channels], dtype=int),
+        E=zero.copy(),
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -94,7 +203,9 @@ class Problem:
     path : JointPath
     grid : int or array_like
         N (number of uniform intervals over the path's s range), or the grid s_0 < … < s_N itself.
-    scheme : {"collocation", "midpoint"}
+    scheme : {"interpolation", "collocation", "midpoint"}
+        Where the rows hold (module docstring). ``interpolation`` (the default) holds them at both ends of
+        each interval; :func:`cvxtopp.solve` then certifies the whole interval (:mod:`cvxtopp.certify`).
     sd_start, sd_end : float
         Boundary path velocities ṡ(0), ṡ(T) ≥ 0 [path units/s].
     sd_max : float or None
@@ -104,16 +215,19 @@ class Problem:
         The resolved cap is :attr:`sd_cap`.
     coulomb_convention : {"conservative", "toppra"}
         How sign(q′) = 0 and sign changes are treated (see module docstring).
+    interior : InteriorPoints
+        Extra rows inside the intervals (see module docstring); none by default.
     """
 
     robot: Robot
     path: JointPath
     grid: object = 1000
-    scheme: str = "collocation"
+    scheme: str = "interpolation"
     sd_start: float = 0.0
     sd_end: float = 0.0
     sd_max: float | None = None
     coulomb_convention: str = "conservative"
+    interior: InteriorPoints = field(default_factory=InteriorPoints)
 
     s: np.ndarray = field(init=False, repr=False)
     points: PathCoefficients = field(init=False, repr=False)
@@ -145,7 +259,7 @@ class Problem:
         object.__setattr__(self, "s", s)
 
         nodes = path_coefficients(self.robot, self.path, s)
-        if self.scheme == "collocation":
+        if self.scheme != "midpoint":
             points = PathCoefficients(
                 s=nodes.s[:-1],
                 q=nodes.q[:-1],
@@ -200,8 +314,13 @@ class Problem:
             )
         return s
 
-    def _coulomb_shift(self, nodes: PathCoefficients, points: PathCoefficients) -> tuple[np.ndarray, np.ndarray]:
-        """Per-point (upper, lower) friction shifts τ_c to subtract from the torque band, shape (N, n)."""
+    def _coulomb_shift(
+        self, nodes: PathCoefficients, points: PathCoefficients, stage: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Per-point (upper, lower) friction shifts τ_c to subtract from the torque band, shape (P, n).
+
+        ``stage`` (P,) is the interval of each point; the conservative convention looks at its end nodes.
+        """
         fc = self.robot.coulomb[None, :]
         sign = np.sign(points.dq)
         if self.coulomb_convention == "toppra":
@@ -209,18 +328,33 @@ class Problem:
             return shift, shift
         # conservative: ambiguous where q' is zero or changes sign on the interval [s_k, s_{k+1}]
         tiny = 1e-12 * max(1.0, float(np.abs(nodes.dq).max(initial=0.0)))
-        left, right = np.sign(nodes.dq[:-1]), np.sign(nodes.dq[1:])
+        left, right = np.sign(nodes.dq[stage]), np.sign(nodes.dq[stage + 1])
         ambiguous = (np.abs(points.dq) <= tiny) | (left != right) | (left != sign)
         shift = fc * sign
         upper = np.where(ambiguous, fc, shift)
         lower = np.where(ambiguous, -fc, shift)
         return upper, lower
 
-    def _make_rows(self, nodes: PathCoefficients, points: PathCoefficients) -> ConstraintRows:
+    @property
+    def channels(self) -> tuple[tuple[str, int], ...]:
+        """The limit channels (kind, joint): torque of every joint, then finite acceleration and velocity limits."""
         robot = self.robot
-        n = robot.dof
+        out = [("torque", j) for j in range(robot.dof)]
+        out += [("acceleration", int(j)) for j in np.flatnonzero(np.isfinite(robot.acceleration_limits))]
+        out += [("velocity", int(j)) for j in np.flatnonzero(np.isfinite(robot.velocity_limits))]
+        return tuple(out)
+
+    def _point_rows(
+        self, nodes: PathCoefficients, points: PathCoefficients, stage: np.ndarray, E: np.ndarray, velocity: bool
+    ) -> ConstraintRows:
+        """Rows of every channel at ``points`` (P of them, on intervals ``stage``), written on (a_k, b̂_k).
+
+        E (P,) places each point: its b(s) = b̂ + E·a, so F = F(s) + E·G(s). Velocity rows only when asked.
+        """
+        robot = self.robot
+        n, P = robot.dof, points.s.shape[0]
         scale_t = robot.torque_scale
-        up_shift, lo_shift = self._coulomb_shift(nodes, points)
+        up_shift, lo_shift = self._coulomb_shift(nodes, points, stage)
         F = [points.m / scale_t]
         G = [points.c / scale_t]
         H = [robot.viscous * points.dq / scale_t]
@@ -229,28 +363,94 @@ class Problem:
         kind = ["torque"] * n
         joints = list(range(n))
         scales = list(scale_t)
-        acc = robot.acceleration_limits
-        finite = np.flatnonzero(np.isfinite(acc))
-        if finite.size:
-            alpha = acc[finite]
-            F.append(points.dq[:, finite] / alpha)
-            G.append(points.ddq[:, finite] / alpha)
-            H.append(np.zeros((points.s.shape[0], finite.size)))
-            hi.append(np.ones((points.s.shape[0], finite.size)))
-            lo.append(-np.ones((points.s.shape[0], finite.size)))
-            kind += ["acceleration"] * finite.size
+        limits = [("acceleration", robot.acceleration_limits)] + ([("velocity", robot.velocity_limits)] * velocity)
+        for name, limit in limits:
+            finite = np.flatnonzero(np.isfinite(limit))
+            if not finite.size:
+                continue
+            bound = limit[finite]
+            if name == "acceleration":
+                F.append(points.dq[:, finite] / bound)
+                G.append(points.ddq[:, finite] / bound)
+            else:  # q′(s)²·b(s)/v² ≤ 1; ≥ −1 always holds
+                F.append(np.zeros((P, finite.size)))
+                G.append((points.dq[:, finite] / bound) ** 2)
+            H.append(np.zeros((P, finite.size)))
+            hi.append(np.ones((P, finite.size)))
+            lo.append(-np.ones((P, finite.size)))
+            kind += [name] * finite.size
             joints += finite.tolist()
-            scales += alpha.tolist()
+            scales += bound.tolist()
+        Gs = np.hstack(G)
+        Es = np.repeat(E[:, None], Gs.shape[1], axis=1)
         return ConstraintRows(
-            F=np.hstack(F),
-            G=np.hstack(G),
+            F=np.hstack(F) + Es * Gs,
+            G=Gs,
             H=np.hstack(H),
             lo=np.hstack(lo),
             hi=np.hstack(hi),
             scale=np.asarray(scales, dtype=float),
             kind=tuple(kind),
             joint=np.asarray(joints, dtype=int),
+            E=np.where(np.hstack(H) != 0.0, Es, 0.0),
         )
+
+    def _make_rows(self, nodes: PathCoefficients, points: PathCoefficients) -> ConstraintRows:
+        N = points.s.shape[0]
+        stage = np.arange(N)
+        rows = self._point_rows(nodes, points, stage, np.zeros(N), velocity=False)
+        if self.scheme == "interpolation":
+            ends = PathCoefficients(
+                s=nodes.s[1:],
+                q=nodes.q[1:],
+                dq=nodes.dq[1:],
+                ddq=nodes.ddq[1:],
+                m=nodes.m[1:],
+                c=nodes.c[1:],
+                g=nodes.g[1:],
+            )
+            rows = _stack_rows(rows, self._point_rows(nodes, ends, stage, 2.0 * np.diff(self.s), velocity=False))
+        if len(self.interior):
+            rows = _stack_rows(rows, *self._interior_rows(nodes))
+        return rows
+
+    def _interior_rows(self, nodes: PathCoefficients) -> list[ConstraintRows]:
+        """One block of rows per layer of :attr:`interior` (each (stage, channel) at most once in a layer)."""
+        pts = self.interior
+        N = self.N
+        if pts.stage.min() < 0 or pts.stage.max() >= N:
+            raise InvalidInputError("interior.stage", int(pts.stage.max()), f"interval index outside 0…{N - 1}")
+        channels = self.channels
+        if pts.channel.min() < 0 or pts.channel.max() >= len(channels):
+            raise InvalidInputError(
+                "interior.channel", int(pts.channel.max()), f"channel outside 0…{len(channels) - 1}"
+            )
+        s_pt = self.s[pts.stage] + pts.theta * np.diff(self.s)[pts.stage]
+        unique_s, inverse = np.unique(s_pt, return_inverse=True)
+        coeffs = path_coefficients(self.robot, self.path, unique_s)
+        w1 = self.weights[1]
+        # layer of each point: its rank among the points with the same (stage, channel)
+        order = np.lexsort((pts.theta, pts.channel, pts.stage))
+        key = pts.stage[order] * len(channels) + pts.channel[order]
+        first = np.r_[True, key[1:] != key[:-1]]
+        run_start = np.maximum.accumulate(np.where(first, np.arange(key.size), 0))
+        layer = np.empty(key.size, dtype=int)
+        layer[order] = np.arange(key.size) - run_start
+        blocks = []
+        for ell in range(int(layer.max()) + 1):
+            sel = np.flatnonzero(layer == ell)
+            used = np.unique(pts.channel[sel])
+            cols = {c: i for i, c in enumerate(used)}
+            st, ch = pts.stage[sel], pts.channel[sel]
+            at = PathCoefficients(*(getattr(coeffs, f)[inverse[sel]] for f in ("s", "q", "dq", "ddq", "m", "c", "g")))
+            E = 2.0 * (pts.theta[sel] - w1) * np.diff(self.s)[st]
+            full = self._point_rows(nodes, at, st, E, velocity=True)  # columns in the order of ``channels``
+            block = _trivial_rows(N, [channels[c] for c in used], full.scale[used])
+            dst = np.asarray([cols[c] for c in ch])
+            for name in ("F", "G", "H", "lo", "hi", "E"):
+                getattr(block, name)[st, dst] = getattr(full, name)[np.arange(sel.size), ch]
+            blocks.append(block)
+        return blocks
 
     def _make_b_upper(self, nodes: PathCoefficients) -> np.ndarray:
         vel = self.robot.velocity_limits
@@ -287,7 +487,16 @@ class Problem:
     @property
     def weights(self) -> tuple[float, float]:
         """(w0, w1) with b̂_k = w0·b_k + w1·b_{k+1} for this scheme."""
-        return (1.0, 0.0) if self.scheme == "collocation" else (0.5, 0.5)
+        return (0.5, 0.5) if self.scheme == "midpoint" else (1.0, 0.0)
+
+    def with_interior(self, interior: InteriorPoints) -> Problem:
+        """The same problem with the rows of ``interior`` added (grid nodes' coefficients are reused)."""
+        out = copy.copy(self)
+        object.__setattr__(out, "interior", interior)
+        t0 = time.perf_counter()
+        object.__setattr__(out, "rows", out._make_rows(self.nodes, self.points))
+        object.__setattr__(out, "coefficient_time_s", self.coefficient_time_s + time.perf_counter() - t0)
+        return out
 
     def b_hat(self, b: np.ndarray) -> np.ndarray:
         """b̂ at the constraint points from grid values b (N+1,), shape (N,)."""

@@ -23,11 +23,15 @@ if TYPE_CHECKING:
     from .problem import Problem
     from .trajectory import Trajectory
 
-__all__ = ["Profile", "Timings", "Result", "interval_times", "profile_duration", "STATUSES"]
+__all__ = ["Profile", "Timings", "Result", "interval_times", "profile_duration", "STATUSES", "FEASIBILITY"]
 
 #: ``optimal``: solved to the solver's tolerance; ``inaccurate``: the solver said "almost solved" /
 #: "optimal inaccurate" — usable with care, flagged everywhere.
 STATUSES = ("optimal", "inaccurate")
+#: ``certified``: the dense check (:mod:`cvxtopp.feasibility`) finds no limit exceeded by more than 1e-6 on any
+#: whole interval; ``grid-only``: the limits hold at the constraint points but not everywhere between them;
+#: ``unchecked``: no dense check was run (a formulation's own result, before :func:`cvxtopp.solve` checks it).
+FEASIBILITY = ("certified", "grid-only", "unchecked")
 
 _EMPTY_SETS = np.empty((0, 2))
 
@@ -101,18 +105,20 @@ class Timings:
     """Wall-clock timings [s].
 
     ``coefficients_s``: pinocchio coefficients (the Problem); ``build_s``: building the convex program(s);
-    ``solve_s``: solver calls; ``smoothing_s``: smoothing, if any. ``total_s`` is their sum.
+    ``solve_s``: solver calls; ``smoothing_s``: smoothing, if any; ``check_s``: the dense continuous-time
+    checks. ``total_s`` is their sum.
     """
 
     coefficients_s: float = 0.0
     build_s: float = 0.0
     solve_s: float = 0.0
     smoothing_s: float = 0.0
+    check_s: float = 0.0
 
     @property
     def total_s(self) -> float:
         """Sum of all stages [s]."""
-        return self.coefficients_s + self.build_s + self.solve_s + self.smoothing_s
+        return self.coefficients_s + self.build_s + self.solve_s + self.smoothing_s + self.check_s
 
 
 @dataclass(frozen=True, eq=False)
@@ -143,6 +149,12 @@ class Result:
         ``"none"`` or the smoother's name.
     notes : tuple of str
         Human-readable facts about how the result was produced (repairs, caps hit, …).
+    feasibility : {"certified", "grid-only", "unchecked"}
+        What the dense continuous-time check found (see :data:`FEASIBILITY`).
+    continuous_excess : float
+        Its worst relative excess of any limit anywhere on the path (NaN when unchecked).
+    exchange_rounds : int
+        Exchange rounds of a certified solve (:mod:`cvxtopp.certify`); 0 otherwise.
     """
 
     problem: Problem
@@ -159,10 +171,15 @@ class Result:
     history: tuple[float, ...] = ()
     smoother: str = "none"
     notes: tuple[str, ...] = ()
+    feasibility: str = "unchecked"
+    continuous_excess: float = float("nan")
+    exchange_rounds: int = 0
 
     def __post_init__(self) -> None:
         if self.status not in STATUSES:
             raise InvalidInputError("status", self.status, f"valid: {STATUSES}")
+        if self.feasibility not in FEASIBILITY:
+            raise InvalidInputError("feasibility", self.feasibility, f"valid: {FEASIBILITY}")
         object.__setattr__(self, "settings", MappingProxyType(dict(self.settings)))
 
     # ------------------------------------------------------------------ views

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from . import rnea
 from .errors import InvalidInputError
 
 log = logging.getLogger(__name__)
@@ -301,15 +302,8 @@ class Robot:
         return self.coulomb * np.sign(dq) + self.viscous * dq
 
     def inverse_dynamics(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
-        """Rigid-body torques by pinocchio RNEA, row by row, shape (P, n) for inputs of shape (P, n).
+        """Rigid-body torques RNEA(q, q̇, q̈) row by row, shape (P, n) for inputs of shape (P, n) [N·m].
 
-        Friction is not included; add :meth:`friction_torque`.
+        Friction is not included; add :meth:`friction_torque`. See :func:`cvxtopp.rnea.inverse_dynamics`.
         """
-        data = self.model.createData()
-        q = np.atleast_2d(q)
-        dq = np.atleast_2d(dq)
-        ddq = np.atleast_2d(ddq)
-        out = np.empty_like(q, dtype=float)
-        for i in range(q.shape[0]):
-            out[i] = pin.rnea(self.model, data, q[i], dq[i], ddq[i])
-        return out
+        return rnea.inverse_dynamics(self.model, q, dq, ddq)

@@ -109,7 +109,9 @@ def rescaled_problem(problem: Problem, lam: float) -> Problem:
     def evaluate(x: np.ndarray, order: int) -> np.ndarray:
         return lam**order * np.asarray(path.evaluate(lam * np.asarray(x, dtype=float), order), dtype=float)
 
-    scaled_path = JointPath(evaluate, path.s_start / lam, path.s_end / lam, path.dof, path.name)
+    scaled_path = JointPath(
+        evaluate, path.s_start / lam, path.s_end / lam, path.dof, path.name, breakpoints=path.breakpoints / lam
+    )
     return Problem(
         problem.robot,
         scaled_path,
@@ -119,6 +121,7 @@ def rescaled_problem(problem: Problem, lam: float) -> Problem:
         sd_end=problem.sd_end / lam,
         sd_max=problem.sd_cap / lam,
         coulomb_convention=problem.coulomb_convention,
+        interior=problem.interior,
     )
 
 
@@ -195,6 +198,15 @@ class StalledProfileWarning(UserWarning):
 STALL_REL = 1e-9
 
 
+def stalled_points(b: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """Interior grid points where ``b`` stops (≤ STALL_REL·max b) although K_k allows moving on (≥ 1e-3·max b)."""
+    if K.shape != (b.shape[0], 2) or b.shape[0] < 3:
+        return np.empty(0, dtype=int)
+    tiny = STALL_REL * max(float(b.max()), 1e-300)
+    interior = np.arange(1, b.shape[0] - 1)
+    return interior[(b[1:-1] <= tiny) & (K[1:-1, 1] > 1e6 * tiny)]
+
+
 def flag_stalls(result: Result) -> Result:
     """Warn and add a note when ``result`` stops at an interior grid point it did not have to stop at.
 
@@ -207,13 +219,7 @@ def flag_stalls(result: Result) -> Result:
     and a note name the grid points.
     Results without controllable sets (the SOCP) are returned unchanged: a stop there is part of the optimum.
     """
-    K = np.asarray(result.controllable)
-    b = result.profile.b
-    if K.shape != (b.shape[0], 2) or b.shape[0] < 3:
-        return result
-    tiny = STALL_REL * max(float(b.max()), 1e-300)
-    interior = np.arange(1, b.shape[0] - 1)
-    stalled = interior[(b[1:-1] <= tiny) & (K[1:-1, 1] > 1e6 * tiny)]
+    stalled = stalled_points(result.profile.b, np.asarray(result.controllable))
     if not stalled.size:
         return result
     s = result.problem.s

@@ -35,6 +35,7 @@ __all__ = [
     "plot_torques",
     "smoothing_figures",
     "save_figure",
+    "pyplot",
     "STYLE",
 ]
 
@@ -49,7 +50,8 @@ STYLE: dict[str, tuple[str, str, float]] = {
 }
 
 
-def _plt():  # noqa: ANN202
+def pyplot():  # noqa: ANN201
+    """matplotlib.pyplot on the Agg backend with the report's style."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -121,7 +123,7 @@ def plot_phase_plane(problem: Problem, curves: Mapping[str, Profile], path: str 
     path : str or Path
         PNG to write.
     """
-    plt = _plt()
+    plt = pyplot()
     regions = _changed_regions(curves)
     ncols = max(len(regions), 1)
     fig = plt.figure(figsize=(4.0 * ncols, 6.8), constrained_layout=True)
@@ -162,7 +164,7 @@ def plot_sdd(problem: Problem, curves: Mapping[str, Profile], path: str | Path, 
     The top panel overlays all curves; the bottom panel shows the torque jump at each grid node,
     max_j |m_j(s_k)(a_k − a_{k−1})|/τmax_j (DESIGN §2), on a log scale, so the removed discontinuities show.
     """
-    plt = _plt()
+    plt = pyplot()
     fig, (ax, jx) = plt.subplots(
         2, 1, figsize=(9.0, 6.4), sharex=True, constrained_layout=True, gridspec_kw={"height_ratios": [1.5, 1.0]}
     )
@@ -192,7 +194,7 @@ def plot_torques(
     """
     from ..trajectory import sample
 
-    plt = _plt()
+    plt = pyplot()
     n = problem.robot.dof
     ncols = 2 if n > 3 else 1
     nrows = int(np.ceil(n / ncols))

@@ -34,6 +34,7 @@ import numpy as np
 import pandas as pd
 
 from ..trajectory import atomic_write_text
+from .continuity import duration_figure, excess_figure, feasibility_findings, feasibility_table
 from .figures import save_figure, smoothing_figures
 from .runner import COLUMNS, RESULTS_CSV, load_rows
 from .suites import Scenario, Suite, build_path, build_robot, builtin_suites
@@ -518,20 +519,30 @@ def _repro_table(frame: pd.DataFrame) -> tuple[pd.DataFrame, str]:
     """toppra-lp none/bezier/improved-bezier on the circle at N=1000 (or the largest N) beside the seed."""
     circ = _ok(frame[(frame["path"] == "circle") & (frame["method"] == "toppra-lp") & (frame["solver"] == "CLARABEL")])
     circ = circ[circ["limits"] == "torque"]
+    cert = circ[circ["scheme"] == "interpolation"]
+    if (circ["scheme"] == "collocation").any():  # the seed's scheme; else the certified runs alone
+        circ = circ[circ["scheme"] == "collocation"]
     if circ.empty:
         return pd.DataFrame(), ""
     N = 1000 if (circ["N"] == 1000).any() else int(circ["N"].max())
     sub = circ[circ["N"] == N]
+    sub_cert = cert[cert["N"] == N]
     base = sub[sub["smoother"] == "none"]["duration"]
     t0 = float(base.iloc[0]) if not base.empty else math.nan
     rows = []
     for curve, seed_t in SEED_TIMES.items():
         hit = sub[sub["smoother"] == curve]
         ours = float(hit["duration"].iloc[0]) if not hit.empty else math.nan
+        hit_cert = sub_cert[sub_cert["smoother"] == curve]
         rows.append(
             {
                 "curve": "original" if curve == "none" else curve,
                 "ours": ours,
+                "ours, certified": float(hit_cert["duration"].iloc[0]) if not hit_cert.empty else math.nan,
+                "excess (ours)": float(hit["continuous_violation"].iloc[0]) if not hit.empty else math.nan,
+                "excess (certified)": float(hit_cert["continuous_violation"].iloc[0])
+                if not hit_cert.empty
+                else math.nan,
                 "seed": seed_t,
                 "ours − seed": ours - seed_t,
                 "ours / seed − 1": ours / seed_t - 1,
@@ -613,6 +624,7 @@ _MAIN_COLS = [
     "N",
     "run",
     "status",
+    "feasibility",
     "duration",
     "gap",
     "torque_jump",
@@ -800,21 +812,11 @@ def _findings(
                 f" {ssr['max_jump'].median():.3g}, reached jump median {ssr['torque_jump'].median():.3g}."
             )
     if not ok.empty:
-        cv = ok.loc[ok["continuous_violation"].idxmax()]
         bad = ok[ok["grid_violation"] > 1e-6]
         where = "; ".join(
             f"{_label(r)} on {r['scenario']} N = {r['N']}: {r['grid_violation']:.2g}" for _, r in bad.head(6).iterrows()
         )
         out.append(f"grid_violation > 1e-6 in {len(bad)} of {len(ok)} solved runs" + (f" ({where})." if where else "."))
-        own = ok[~ok["external"]]
-        if not own.empty:
-            cvo = own.loc[own["continuous_violation"].idxmax()]
-            out.append(
-                f"continuous_violation (τ by RNEA at 1 ms samples, between grid points): median"
-                f" {own['continuous_violation'].median():.3g} over our {len(own)} solved runs, worst"
-                f" {cvo['continuous_violation']:.3g} ({_label(cvo)}, {cvo['scenario']}, N = {cvo['N']}); over all runs"
-                f" the worst is {cv['continuous_violation']:.3g} ({_label(cv)}, {cv['scenario']})."
-            )
     ext = ok[ok["external"]]
     if not ext.empty:
         for method, sub in ext.groupby("method"):
@@ -931,6 +933,23 @@ def rebuild_report(csv_path: str | Path, out: str | Path | None = None) -> Path:
                     f" the seed's (seed Fig. 13), {repro_n}; the time axis does not start at 0.",
                 )
             )
+    for fn, name, caption in (
+        (
+            excess_figure,
+            "excess_vs_n.png",
+            "Excess between grid points against N on the seed's circle (log–log): collocation (dashed) falls like"
+            " O(Δ), toppra's Interpolation like O(Δ²); the certified runs stay below 1e-6 (dotted line).",
+        ),
+        (
+            duration_figure,
+            "duration_vs_n.png",
+            "Duration against N on the seed's circle: collocation approaches the continuous optimum from below,"
+            " the certified runs from above.",
+        ),
+    ):
+        got_path = fn(frame, figs / name)
+        if got_path is not None:
+            written.append((got_path.name, caption))
     if not runtime.empty:
         got = _fig_runtime(runtime, slopes, figs / "runtime_vs_n.png", f"Runtime against N — {rt_scenario}")
         if got:
@@ -983,8 +1002,9 @@ def _markdown(
         " from one extra run that no row counts. Definitions of every"
         " metric: DESIGN §2 (`duration` T [s]; `gap` = T/T_socp − 1 against the SOCP with Clarabel on the same grid;"
         " `torque_jump` = max |Δτ_j|/τmax_j at grid points; `torque_rate` [1/s]; `grid_violation` at the constraint"
-        " points; `continuous_violation` with τ re-evaluated by pinocchio RNEA at 1 ms samples). Times are wall-clock"
-        " seconds on a shared machine; `total_time_s` = coefficients + build + solve (+ smoothing).",
+        " points; `continuous_violation` on every whole interval, τ re-evaluated by RNEA (the dense check);"
+        " `feasibility` certified when that is ≤ 1e-6, grid-only otherwise). Times are wall-clock seconds on a"
+        " shared machine; `total_time_s` = coefficients + build + solve (+ smoothing) + the dense checks.",
         "",
     ]
     wall = info.get("wall_time_s")
@@ -998,7 +1018,21 @@ def _markdown(
         lines += ["Notices:", ""] + [f"- {n}" for n in notices] + [""]
 
     lines += ["## Findings", "", "Computed from the rows below; each sentence carries its numbers.", ""]
-    lines += [f"- {s}" for s in _findings(frame, repro, runtime, slopes, trade)] + [""]
+    lines += [f"- {s}" for s in _findings(frame, repro, runtime, slopes, trade) + feasibility_findings(frame)] + [""]
+
+    feas = feasibility_table(frame)
+    if not feas.empty:
+        lines += ["## Continuous-time feasibility", ""]
+        lines += [
+            "`excess` = `continuous_violation`: the largest relative excess of any limit (torque with friction, joint"
+            " velocity, joint acceleration) anywhere on the path, τ re-evaluated by RNEA on every whole interval (16"
+            " points per interval, local maxima, the path's breakpoints). `T / T_cert` = the run's duration over"
+            " the certified SOCP (`socp`, interpolation, exchange rounds) of the same path and grid. Peers run their"
+            " own discretisation: toppra collocation, toppra Interpolation (`toppra-interp`), copp-py's rows at both"
+            " interval ends.",
+            "",
+            _md_table(feas),
+        ]
 
     lines += ["## Reproduction of the seed (Fig. 13)", ""]
     if repro.empty:
@@ -1006,13 +1040,23 @@ def _markdown(
     else:
         t = repro.copy()
         t["ours"] = t["ours"].map(lambda v: _fmt(v, ".6f"))
+        t["ours, certified"] = t["ours, certified"].map(lambda v: _fmt(v, ".6f"))
+        for col in ("excess (ours)", "excess (certified)"):
+            t[col] = t[col].map(lambda v: _fmt(v, ".2g"))
         for col in ("seed", "ours − seed"):
             t[col] = t[col].map(lambda v: _fmt(v, ".4f"))
         for col in ("ours / seed − 1", "penalty (ours)", "penalty (seed)"):
             t[col] = t[col].map(lambda v: _pct(v, 2))
         t["torque_jump"] = t["torque_jump"].map(lambda v: _fmt(v, ".3g"))
         t["grid_violation"] = t["grid_violation"].map(lambda v: _fmt(v, ".2g"))
-        lines += [f"toppra-lp on the seed's two-link circle, {repro_n}, collocation. Seed times from its Fig. 13.", ""]
+        lines += [
+            f"toppra-lp on the seed's two-link circle, {repro_n}. `ours`: collocation, as the seed (limits at the grid"
+            " points only; `excess (ours)` is how far the torques leave them in between); `ours, certified`: the"
+            " default interpolation scheme with its exchange rounds, every limit kept on every whole interval to"
+            " 1e-6. The certified curve is the longer by the time the grid let the collocation profile take."
+            " Seed times from its Fig. 13; the deltas compare the collocation column with them.",
+            "",
+        ]
         lines += [_md_table(t)]
 
     if figures:

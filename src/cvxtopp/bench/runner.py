@@ -46,6 +46,7 @@ import pandas as pd
 
 from .. import metrics
 from ..errors import CvxtoppError, InfeasibleError, InvalidInputError, SolverError
+from ..feasibility import CONTINUOUS_LIMIT
 from ..problem import Problem
 from ..result import Profile, Result, Timings
 from ..trajectory import atomic_write
@@ -58,6 +59,7 @@ __all__ = [
     "Task",
     "plan_unit",
     "run_unit",
+    "peer_result",
     "run_suite",
     "run_bench",
     "load_rows",
@@ -85,6 +87,7 @@ COLUMNS = (
     "solver",
     "external",
     "status",
+    "feasibility",
     "solver_status",
     "error",
     "duration",
@@ -97,10 +100,12 @@ COLUMNS = (
     "build_time_s",
     "solve_time_s",
     "smoothing_time_s",
+    "check_time_s",
     "total_time_s",
     "wall_time_s",
     "iterations",
     "friction_iterations",
+    "exchange_rounds",
     "max_jump",
     "profile_key",
     "notes",
@@ -117,15 +122,17 @@ _FLOAT_COLUMNS = (
     "build_time_s",
     "solve_time_s",
     "smoothing_time_s",
+    "check_time_s",
     "total_time_s",
     "wall_time_s",
     "max_jump",
 )
-_INT_COLUMNS = ("dof", "N", "iterations", "friction_iterations")
+_INT_COLUMNS = ("dof", "N", "iterations", "friction_iterations", "exchange_rounds")
 
 #: peer name → (importable module, description)
 PEERS = {
     "toppra": ("toppra", "toppra 0.6, seidel stage solver, collocation (Pham & Pham 2018)"),
+    "toppra-interp": ("toppra", "toppra 0.6, seidel stage solver, Interpolation scheme (rows at both interval ends)"),
     "copp-topp2-ra": ("copp_py", "copp-py topp2_ra (reachability analysis; rows at both interval ends)"),
     "copp-copp2-socp": ("copp_py", "copp-py copp2_socp (Clarabel SOCP; rows at both interval ends)"),
 }
@@ -222,7 +229,7 @@ def plan_unit(scenario: Scenario, N: int, caps: Capabilities) -> list[Task]:
 
 
 # ----------------------------------------------------------------------------- peers
-def _peer_toppra(problem: Problem) -> tuple[np.ndarray, str, float, float, int]:
+def _peer_toppra(problem: Problem, scheme: str = "collocation") -> tuple[np.ndarray, str, float, float, int]:
     import toppra.algorithm as algo
     import toppra.constraint as constraint
 
@@ -231,7 +238,7 @@ def _peer_toppra(problem: Problem) -> tuple[np.ndarray, str, float, float, int]:
     logging.getLogger("toppra").setLevel(logging.ERROR)
     robot = problem.robot
     t0 = time.perf_counter()
-    cons = [torque_constraint(robot)]
+    cons = [torque_constraint(robot, scheme=scheme)]
     vel = robot.velocity_limits
     if np.isfinite(vel).any():
         v = np.where(np.isfinite(vel), vel, 1e6)
@@ -302,12 +309,14 @@ def _peer_copp_socp(problem: Problem) -> tuple[np.ndarray, str, float, float, in
 
 _PEER_FUNCS: dict[str, Callable[[Problem], tuple[np.ndarray, str, float, float, int]]] = {
     "toppra": _peer_toppra,
+    "toppra-interp": lambda problem: _peer_toppra(problem, scheme="interpolation"),
     "copp-topp2-ra": _peer_copp_ra,
     "copp-copp2-socp": _peer_copp_socp,
 }
 
 
-def _peer_result(problem: Problem, name: str) -> Result:
+def peer_result(problem: Problem, name: str) -> Result:
+    """Run the installed peer ``name`` (a key of :data:`PEERS`) on ``problem``; its profile as a Result."""
     b, raw, build, solve, iters = _PEER_FUNCS[name](problem)
     if b.shape != problem.s.shape or not np.isfinite(b).all():
         raise SolverError(name, "external", raw, detail=f"returned b of shape {b.shape} with non-finite values")
@@ -360,6 +369,7 @@ def _base_row(scenario: Scenario, problem_or_none: Problem | None, N: int, task:
         external=task.kind == "peer",
         iterations=0,
         friction_iterations=0,
+        exchange_rounds=0,
     )
     return row
 
@@ -381,9 +391,12 @@ def _fill(row: dict[str, object], result: Result, dt: float, socp_T: float) -> N
         build_time_s=timings.build_s,
         solve_time_s=timings.solve_s,
         smoothing_time_s=timings.smoothing_s,
+        check_time_s=timings.check_s,
         total_time_s=timings.total_s,
         iterations=int(result.iterations),
         friction_iterations=int(result.friction_iterations),
+        exchange_rounds=int(result.exchange_rounds),
+        feasibility="certified" if m.continuous_violation <= CONTINUOUS_LIMIT else "grid-only",
         notes=_one_line(" | ".join(result.notes)),
     )
     if "max_jump" in result.settings:
@@ -460,7 +473,7 @@ def run_unit(
                         raise InvalidInputError("base", task.base, "the base run failed; nothing to smooth")
                     result = smooth(base, method=task.smoother)
                 else:
-                    result = _peer_result(problem, task.method)
+                    result = peer_result(problem, task.method)
             note = row["notes"]
             _fill(row, result, dt, socp_T)
             if note:
@@ -535,7 +548,7 @@ def warm_up(caps: Capabilities) -> float:
 
                     smooth(results[task.base], method=task.smoother)
                 elif task.kind == "peer":
-                    _peer_result(problem, task.method)
+                    peer_result(problem, task.method)
         except Exception:  # noqa: BLE001, S112 - warm-up only
             continue
     return time.perf_counter() - t0

@@ -13,6 +13,10 @@ every method × smoother × solver it lists (see :mod:`cvxtopp.bench.runner`). T
   group only, so that the suite stays under 20 minutes.
 * ``quick`` — a smoke test for CI (< 2 min on two cores): the circle at N ∈ {100, 250}, one arm6 path.
 
+Both run their scenarios in the ``collocation`` scheme (the seed's reproduction, grid-feasible only) and again
+as ``<name>-cert`` copies in the default ``interpolation`` scheme, certified between grid points
+(:func:`certified_copy`).
+
 Suite files
 -----------
 A suite can also be read from a TOML (``.toml``, parsed by :mod:`tomllib`) or JSON (``.json``) file with the
@@ -20,6 +24,7 @@ same structure::
 
     name = "my-suite"
     description = "what it is for"
+    certified_copies = true         # also every scenario as <name>-cert in the default scheme (certified)
 
     [defaults]                      # any Scenario field; applies to every scenario below
     grids = [250]
@@ -103,7 +108,9 @@ class Scenario:
     grids : tuple of int
         Grid sizes N (uniform intervals).
     scheme : str
-        ``collocation`` (default) or ``midpoint``.
+        ``interpolation`` (the default: rows at both ends of each interval, certified between grid points by
+        :func:`cvxtopp.solve`), ``collocation`` (the seed's and toppra's default) or ``midpoint``; the last two
+        are grid-feasible only.
     coulomb, viscous : tuple of float
         Friction per joint, f_c [N·m] and K_v [N·m·s/rad]; empty = none.
     velocity_limits : str or tuple of float
@@ -136,7 +143,7 @@ class Scenario:
     robot: str
     path: str
     grids: tuple[int, ...] = (250,)
-    scheme: str = "collocation"
+    scheme: str = "interpolation"
     coulomb: tuple[float, ...] = ()
     viscous: tuple[float, ...] = ()
     velocity_limits: str | tuple[float, ...] = "robot"
@@ -234,6 +241,7 @@ def _default_suite() -> Suite:
         "two-link",
         "circle",
         grids=(100, 250, 500, 1000, 2000),
+        scheme="collocation",
         solver_grids=(100, 250, 500, 1000),
         sets_at=(1000,),
         description="seed §4: planar two-link arm, τmax = (20, 10) N·m, circle r = 0.5 m about (0, 1) m",
@@ -244,6 +252,7 @@ def _default_suite() -> Suite:
         "two-link",
         "circle",
         grids=(250, 1000),
+        scheme="collocation",
         coulomb=fc,
         viscous=kv,
         solver_grids=(250,),
@@ -255,6 +264,7 @@ def _default_suite() -> Suite:
             "arm6",
             f"random:{seed}",
             grids=(500,),
+            scheme="collocation",
             velocity_limits="none",
             solvers=("all",) if seed <= 2 else ("CLARABEL",),
             description="shipped 6-DoF arm, 6 random waypoints, torque limits only",
@@ -267,6 +277,7 @@ def _default_suite() -> Suite:
             "arm6",
             f"random:{seed}",
             grids=(500,),
+            scheme="collocation",
             velocity_limits="robot",
             solvers=("all",) if seed == 1 else ("CLARABEL",),
             description="shipped 6-DoF arm, random waypoints, torque + URDF velocity limits 3.15 rad/s",
@@ -279,6 +290,7 @@ def _default_suite() -> Suite:
             f"erd:{name}",
             f"random:{seed}",
             grids=(500,),
+            scheme="collocation",
             velocity_limits="robot",
             solvers=("all",) if seed == 1 else ("CLARABEL",),
             description=f"example-robot-data {name}{locked}, random waypoints, URDF torque + velocity limits",
@@ -286,10 +298,27 @@ def _default_suite() -> Suite:
         for name, locked in (("ur5", ""), ("panda", " (fingers locked)"))
         for seed in (1, 2)
     )
+    grid_feasible = (circle, friction) + arm + arm_vel + erd
     return Suite(
         "default",
-        (circle, friction) + arm + arm_vel + erd,
+        grid_feasible + tuple(certified_copy(sc) for sc in grid_feasible),
         description="the seed's circle, with friction, random 6-DoF paths; UR5/Panda with example-robot-data",
+    )
+
+
+def certified_copy(scenario: Scenario) -> Scenario:
+    """``scenario`` in the default scheme (interpolation, certified), named ``<name>-cert``, Clarabel only.
+
+    The peers run in the grid-feasible original (they do not depend on our scheme).
+    """
+    return replace(
+        scenario,
+        name=f"{scenario.name}-cert",
+        scheme="interpolation",
+        solvers=("CLARABEL",),
+        peers=False,
+        sets_at=(),
+        description=f"{scenario.description} (certified between grid points)",
     )
 
 
@@ -299,6 +328,7 @@ def _quick_suite() -> Suite:
         "two-link",
         "circle",
         grids=(100, 250),
+        scheme="collocation",
         solver_grids=(100,),
         sets_at=(250,),
         description="seed §4: planar two-link arm on the circle (smoke test)",
@@ -308,11 +338,16 @@ def _quick_suite() -> Suite:
         "arm6",
         "random:1",
         grids=(100,),
+        scheme="collocation",
         velocity_limits="none",
         solvers=("CLARABEL",),
         description="shipped 6-DoF arm, random waypoints (seed 1), torque limits only",
     )
-    return Suite("quick", (circle, arm), description="CI smoke test: the same kinds of files, in < 2 minutes")
+    return Suite(
+        "quick",
+        (circle, arm, certified_copy(circle), certified_copy(arm)),
+        description="CI smoke test: the same kinds of files, in < 2 minutes",
+    )
 
 
 def builtin_suites() -> dict[str, Suite]:
@@ -344,11 +379,10 @@ def _scenario_from_mapping(entry: dict[str, object], defaults: dict[str, object]
 
 def suite_from_mapping(data: dict[str, object], source: str = "mapping") -> Suite:
     """Build a :class:`Suite` from parsed TOML/JSON (see the module docstring for the format)."""
-    unknown = sorted(set(data) - {"name", "description", "dt", "defaults", "scenario"})
+    valid = ("name", "description", "dt", "defaults", "scenario", "certified_copies")
+    unknown = sorted(set(data) - set(valid))
     if unknown:
-        raise InvalidInputError(
-            "suite", unknown, "unknown top-level keys; valid: name, description, dt, defaults, scenario"
-        )
+        raise InvalidInputError("suite", unknown, f"unknown top-level keys; valid: {', '.join(valid)}")
     defaults = dict(data.get("defaults", {}))  # type: ignore[call-overload]
     entries = data.get("scenario", [])
     if not isinstance(entries, list) or not entries:
@@ -358,6 +392,11 @@ def suite_from_mapping(data: dict[str, object], source: str = "mapping") -> Suit
         if not isinstance(entry, dict):
             raise InvalidInputError(f"scenario[{i}]", entry, "must be a table")
         scenarios += _scenario_from_mapping(entry, defaults, f"scenario[{i}]")
+    copies = data.get("certified_copies", False)
+    if not isinstance(copies, bool):
+        raise InvalidInputError("suite.certified_copies", copies, "must be true or false")
+    if copies:  # every scenario again in the default scheme, as `<name>-cert` (certified_copy)
+        scenarios += [certified_copy(sc) for sc in scenarios]
     return Suite(
         name=str(data.get("name", Path(source).stem)),
         scenarios=tuple(scenarios),

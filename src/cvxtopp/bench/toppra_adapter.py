@@ -17,7 +17,7 @@ from ..path import JointPath
 from ..result import profile_duration
 from ..robot import Robot
 
-__all__ = ["toppra_path", "torque_constraint", "seidel_duration"]
+__all__ = ["toppra_path", "torque_constraint", "seidel_duration", "TOPPRA_SCHEMES"]
 
 
 def toppra_path(path: JointPath) -> toppra.interpolator.AbstractGeometricPath:
@@ -44,10 +44,20 @@ def toppra_path(path: JointPath) -> toppra.interpolator.AbstractGeometricPath:
     return _Wrapped()
 
 
-def torque_constraint(robot: Robot, coulomb: np.ndarray | None = None) -> toppra.constraint.JointTorqueConstraint:
-    """toppra's torque constraint for ``robot`` (pinocchio RNEA callback, Collocation: our ``collocation``).
+#: toppra's discretisation for each of our schemes that it has
+TOPPRA_SCHEMES = {
+    "collocation": toppra.constraint.DiscretizationType.Collocation,
+    "interpolation": toppra.constraint.DiscretizationType.Interpolation,
+}
 
-    ``coulomb`` is toppra's ``fs_coef`` (f_c·sign(q′), sign(0) = 0); zero by default.
+
+def torque_constraint(
+    robot: Robot, coulomb: np.ndarray | None = None, scheme: str = "collocation"
+) -> toppra.constraint.JointTorqueConstraint:
+    """toppra's torque constraint for ``robot`` (pinocchio RNEA callback) in our ``scheme``.
+
+    ``coulomb`` is toppra's ``fs_coef`` (f_c·sign(q′), sign(0) = 0); zero by default. ``scheme`` is
+    ``"collocation"`` or ``"interpolation"`` (toppra's Interpolation: rows at both ends of each interval).
     """
     model, data = robot.model, robot.model.createData()
 
@@ -58,7 +68,7 @@ def torque_constraint(robot: Robot, coulomb: np.ndarray | None = None) -> toppra
         inv_dyn,
         np.stack([robot.torque_lower, robot.torque_upper], axis=1),
         np.zeros(robot.dof) if coulomb is None else np.asarray(coulomb, dtype=float),
-        discretization_scheme=toppra.constraint.DiscretizationType.Collocation,
+        discretization_scheme=TOPPRA_SCHEMES[scheme],
     )
 
 

@@ -18,13 +18,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..compiled import jit
 from ..problem import Problem
-from .stage_exact import _jit
 
 __all__ = ["polish"]
 
 
-@_jit
+@jit
 def _interval(coef, lo, hi):  # pragma: no cover - compiled
     """{x : lo ≤ coef·x ≤ hi} over the rows with coef ≠ 0, as (lower, upper)."""
     lower = -np.inf
@@ -40,7 +40,7 @@ def _interval(coef, lo, hi):  # pragma: no cover - compiled
     return lower, upper
 
 
-@_jit
+@jit
 def _clip(out, k, lower, upper, cap, slack):  # pragma: no cover - compiled
     """Move out[k] the least into [max(lower, 0), min(upper, cap_k)]; False when that is empty."""
     lower = max(lower, 0.0)
@@ -51,7 +51,7 @@ def _clip(out, k, lower, upper, cap, slack):  # pragma: no cover - compiled
     return True
 
 
-@_jit
+@jit
 def _sweeps(P, Q, lo, hi, cap, out, slack):  # pragma: no cover - compiled
     """The backward then forward sweep of :func:`polish` on ``out`` (N+1,) in place; False if one failed."""
     N = P.shape[0]
@@ -103,7 +103,7 @@ def polish(problem: Problem, b: np.ndarray) -> tuple[np.ndarray, float, bool]:
     two_delta = 2.0 * problem.delta[:, None]
     P = np.ascontiguousarray(-rows.F / two_delta + w0 * rows.G)
     Q = np.ascontiguousarray(rows.F / two_delta + w1 * rows.G)
-    h = rows.H * np.sqrt(np.maximum(problem.b_hat(b_in), 0.0))[:, None]
+    h = rows.H * np.sqrt(rows.sqrt_arg(a_in, problem.b_hat(b_in)))  # each √ at its row's own point, held fixed
     lo, hi = np.ascontiguousarray(rows.lo - h), np.ascontiguousarray(rows.hi - h)
     out = b_in.copy()
     scale = max(float(b_in.max(initial=0.0)), 1e-300)

@@ -45,8 +45,9 @@ __all__ = ["solve_socp", "SocpModel"]
 def _row_matrices(problem: Problem) -> tuple[sp.csr_matrix, sp.csr_matrix, np.ndarray]:
     """Sparse maps from b (N+1,) to the flattened rows (N·r,).
 
-    Returns (A, S, point) where A·b is the linear part F·a + G·b̂ with a eliminated, S·b = b̂ repeated per
-    row, and ``point[i]`` is the constraint-point index of flattened row i.
+    Returns (A, S, point) where A·b is the linear part F·a + G·b̂ with a eliminated, S·b is each row's √
+    argument b̂ + E·a (weights 1 − θ, θ on b_k, b_{k+1}), and ``point[i]`` is the constraint-point index of
+    flattened row i.
     """
     rows = problem.rows
     N, r = rows.F.shape
@@ -60,9 +61,10 @@ def _row_matrices(problem: Problem) -> tuple[sp.csr_matrix, sp.csr_matrix, np.nd
         (np.concatenate([P.ravel(), Q.ravel()]), (np.concatenate([idx, idx]), np.concatenate([point, point + 1]))),
         shape=(N * r, N + 1),
     )
+    shift = (rows.E / two_delta).ravel()  # E·a = E/(2Δ)·(b_{k+1} − b_k)
     S = sp.csr_matrix(
         (
-            np.concatenate([np.full(N * r, w0), np.full(N * r, w1)]),
+            np.concatenate([w0 - shift, w1 + shift]),
             (np.concatenate([idx, idx]), np.concatenate([point, point + 1])),
         ),
         shape=(N * r, N + 1),
@@ -840,24 +842,37 @@ class SocpModel:
         self.alpha: cp.Parameter | None = None
         self.beta: cp.Parameter | None = None
         if pos.size or neg.size:
-            # hypograph ê ≤ √b̂ at the constraint points (exact, convex side)
-            if problem.scheme == "collocation":
-                e_hat = e[:-1]
-            else:
+            # exact (convex) side: a lower bound of √ at each row's point. With weights (1 − θ, θ) on
+            # (b_k, b_{k+1}) it is (1 − θ)e_k + θe_{k+1} ≤ √((1 − θ)b_k + θb_{k+1}) (concavity; exact at the
+            # nodes); the midpoint scheme's own rows have a hypograph ê ≤ √b̂ of their own
+            E_flat = rows.E.ravel()
+            own_mid = np.zeros(E_flat.shape, dtype=bool)
+            if problem.scheme == "midpoint":
+                own_mid = E_flat == 0.0
                 e_hat = cp.Variable(N, name="e_hat")
                 b_hat = 0.5 * (b[:-1] + b[1:])
                 cons.append(cp.SOC(b_hat + 1.0, cp.vstack([2.0 * e_hat, b_hat - 1.0]), axis=0))
-            # tangent √b̂ ≈ α b̂ + β at b̄ (concave side), α = 1/(2√b̄), β = √b̄/2
-            self.alpha = cp.Parameter(N, nonneg=True, name="alpha")
-            self.beta = cp.Parameter(N, nonneg=True, name="beta")
+            # concave side: the tangent √ ≈ α·b(point) + β at b̄, α = 1/(2√b̄), β = √b̄/2, one pair per row
+            self._tangent_rows = np.concatenate([pos, neg])
+            self.alpha = cp.Parameter(self._tangent_rows.size, nonneg=True, name="alpha")
+            self.beta = cp.Parameter(self._tangent_rows.size, nonneg=True, name="beta")
+            offset = 0
             for idx, concave_upper in ((pos, True), (neg, False)):
                 if not idx.size:
                     continue
                 Hs = H[idx]
-                E = sp.csr_matrix((np.ones(idx.size), (np.arange(idx.size), point[idx])), shape=(idx.size, N))
                 linear = A[idx] @ b
-                exact = linear + cp.multiply(Hs, E @ e_hat)
-                tangent = linear + cp.multiply(Hs, cp.multiply(E @ self.alpha, S[idx] @ b) + E @ self.beta)
+                mid = np.flatnonzero(own_mid[idx])
+                root = S[idx] @ e
+                if mid.size:
+                    node_rows = np.flatnonzero(~own_mid[idx])
+                    keep = sp.csr_matrix((np.ones(node_rows.size), (node_rows, node_rows)), shape=(idx.size, idx.size))
+                    pick = sp.csr_matrix((np.ones(mid.size), (mid, point[idx[mid]])), shape=(idx.size, N))
+                    root = keep @ (S[idx] @ e) + pick @ e_hat
+                exact = linear + cp.multiply(Hs, root)
+                ab = slice(offset, offset + idx.size)
+                offset += idx.size
+                tangent = linear + cp.multiply(Hs, cp.multiply(self.alpha[ab], S[idx] @ b) + self.beta[ab])
                 if concave_upper:
                     cons += [tangent <= hi[idx], exact >= lo[idx]]
                 else:
@@ -867,7 +882,7 @@ class SocpModel:
         objective = cp.Minimize(2.0 * problem.delta @ d)
         t0 = time.perf_counter()
         if self.alpha is not None:
-            self.set_tangent(np.ones(N))
+            self.set_tangent(np.ones(N + 1))
         self.cvx = cp.Problem(objective, cons)
         self.solver = solver
         self._solve = CvxpySolve(self.cvx, solver, solver_options)
@@ -888,10 +903,17 @@ class SocpModel:
         return [cp.abs(M @ jump) <= max_jump]
 
     def set_tangent(self, b_bar: np.ndarray) -> None:
-        """Linearise √b̂ from above at b̂ = ``b_bar`` (shape (N,)): α = 1/(2√b̄), β = √b̄/2 (viscous rows only)."""
+        """Linearise each row's √ from above at its own point's b on the grid profile ``b_bar`` (N+1,).
+
+        α = 1/(2√b̄), β = √b̄/2 per viscous row, with b̄ the row's √ argument b̂ + E·a on ``b_bar``.
+        """
         assert self.alpha is not None and self.beta is not None
-        floor = 1e-8 * max(1.0, float(np.max(b_bar, initial=0.0)))
-        root = np.sqrt(np.maximum(b_bar, floor))
+        problem = self.problem
+        b_bar = np.maximum(np.asarray(b_bar, dtype=float), 0.0)
+        arg = problem.rows.sqrt_arg(np.diff(b_bar) / (2.0 * problem.delta), problem.b_hat(b_bar)).ravel()
+        arg = arg[self._tangent_rows]
+        floor = 1e-8 * max(1.0, float(np.max(arg, initial=0.0)))
+        root = np.sqrt(np.maximum(arg, floor))
         self.alpha.value = 0.5 / root
         self.beta.value = 0.5 * root
 
@@ -951,7 +973,7 @@ class SocpModel:
         out = out0
         best_b, best_T = b_bar, np.inf
         for _ in range(ccp_max_iter):
-            self.set_tangent(problem.b_hat(b_bar))
+            self.set_tangent(b_bar)
             failed = ""
             for lowered in range(5 if not history else 1):
                 try:
@@ -971,7 +993,7 @@ class SocpModel:
                     b_bar = b_bar / 4.0
                     notes.append("first friction tangents infeasible; linearisation point ÷4")
                     log.info(notes[-1])
-                    self.set_tangent(problem.b_hat(b_bar))
+                    self.set_tangent(b_bar)
             if failed:
                 notes.append(failed)
                 log.warning(failed)

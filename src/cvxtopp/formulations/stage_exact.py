@@ -9,11 +9,12 @@ the intersection of these intervals is the exact projection [w_min, w_max] of th
 half-planes this costs O(m²) flops, about 100 for the 6-DoF torque rows, and no iterations; it is the same
 answer a simplex or Seidel's algorithm (Seidel 1991) would give, to floating-point rounding.
 
-The three passes (controllable sets, greedy forward pass, reachable sets) only need such projections, so
-the backend offers them as whole-pass kernels (``controllable_sets``, ``greedy_forward``,
-``reachable_sets``) that :class:`~cvxtopp.formulations.toppra_lp._Passes` calls when present; ``lp2`` and
-``lp1`` implement the per-stage :class:`~cvxtopp.formulations.toppra_lp.StageSolver` interface with the
-same kernels. The kernels are compiled with numba when it is installed (``pip install cvxtopp[fast]``) and
+The passes (controllable sets, the greedy pass's targets, greedy forward pass, reachable sets) only need
+such projections, so the backend offers them as whole-pass kernels (``controllable_sets``,
+``greedy_targets``, ``greedy_forward``, ``reachable_sets``) that
+:class:`~cvxtopp.formulations.toppra_lp._Passes` calls when present; ``lp2`` and ``lp1`` implement the
+per-stage :class:`~cvxtopp.formulations.toppra_lp.StageSolver` interface with the same kernels. The kernels
+are compiled with numba when it is installed (``pip install cvxtopp[fast]``) and
 run as plain Python otherwise (same numbers, slower).
 
 Infeasibility tolerance: a projection whose bounds cross by at most ``1e-12·max(1, |w|)`` (rounding on a
@@ -25,10 +26,10 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Callable
 
 import numpy as np
 
+from ..compiled import HAVE_NUMBA, jit
 from .base import SolveOutcome
 from .toppra_lp import StageData, StageSolver, register_stage_solver
 
@@ -36,25 +37,11 @@ log = logging.getLogger(__name__)
 
 __all__ = ["ExactStageSolver", "HAVE_NUMBA", "row_ranges"]
 
-try:  # optional compiled kernels
-    from numba import njit as _njit
-
-    HAVE_NUMBA = True
-except ImportError:  # pragma: no cover - exercised only without numba
-    HAVE_NUMBA = False
-
-
-def _jit(fn: Callable) -> Callable:
-    if HAVE_NUMBA:
-        return _njit(cache=True, nogil=True)(fn)
-    return fn  # pragma: no cover
-
-
 _SET_TOL = 1e-12
 _STEP_TOL = 1e-9
 
 
-@_jit
+@jit
 def _project(a, b, c, m):  # pragma: no cover - compiled
     """Range [w_lo, w_hi] of w over {(v, w) : a_i·v + b_i·w ≤ c_i, i < m}; ok = 0 when empty."""
     w_lo = -np.inf
@@ -91,7 +78,7 @@ def _project(a, b, c, m):  # pragma: no cover - compiled
     return w_lo, w_hi, ok
 
 
-@_jit
+@jit
 def _fill(au, ax, lo, hi, dd, xlo, xhi, tlo, thi, cu, cx, a, b, c):  # pragma: no cover - compiled
     """Half-planes of one stage LP in (v, w) with w = cu·u + cx·x; returns their number."""
     r = au.shape[0]
@@ -125,7 +112,7 @@ def _fill(au, ax, lo, hi, dd, xlo, xhi, tlo, thi, cu, cx, a, b, c):  # pragma: n
     return m
 
 
-@_jit
+@jit
 def _lp2(au, ax, lo, hi, dd, xlo, xhi, tlo, thi, cu, cx, a, b, c):  # pragma: no cover - compiled
     """min cu·u + cx·x over one stage; returns (u, x, ok)."""
     m = _fill(au, ax, lo, hi, dd, xlo, xhi, tlo, thi, cu, cx, a, b, c)
@@ -156,7 +143,7 @@ def _lp2(au, ax, lo, hi, dd, xlo, xhi, tlo, thi, cu, cx, a, b, c):  # pragma: no
     return u, x, 1
 
 
-@_jit
+@jit
 def _u_max(au, ax, lo, hi, dd, x, tlo, thi, relax):  # pragma: no cover - compiled
     """max u with rows at fixed x (widened by relax) and tlo ≤ x + dd·u ≤ thi; returns (u, ok)."""
     r = au.shape[0]
@@ -179,7 +166,7 @@ def _u_max(au, ax, lo, hi, dd, x, tlo, thi, relax):  # pragma: no cover - compil
     return u_hi, ok
 
 
-@_jit
+@jit
 def _controllable(Au, Ax, lo, hi, dd, x_upper, b_end, K):  # pragma: no cover - compiled
     """K_k for k = N…0 into K (N+1, 2); returns the first empty stage or −1."""
     N, r = Au.shape
@@ -201,7 +188,7 @@ def _controllable(Au, Ax, lo, hi, dd, x_upper, b_end, K):  # pragma: no cover - 
     return -1
 
 
-@_jit
+@jit
 def _forward(Au, Ax, lo, hi, dd, K, x0, x):  # pragma: no cover - compiled
     """Greedy forward pass into x (N+1,); returns the first failing stage or −1."""
     N = Au.shape[0]
@@ -216,7 +203,114 @@ def _forward(Au, Ax, lo, hi, dd, K, x0, x):  # pragma: no cover - compiled
     return -1
 
 
-@_jit
+@jit
+def _falls(au, ax, lo, hi, dd):  # pragma: no cover - compiled
+    """True when the stage's largest next state can fall as x rises (StageData.falling_stages)."""
+    for i in range(au.shape[0]):
+        if not (np.isfinite(lo[i]) or np.isfinite(hi[i])):
+            continue
+        t = dd * ax[i]
+        if (au[i] > 0.0 and t > au[i]) or (au[i] < 0.0 and t < au[i]):
+            return True
+    return False
+
+
+@jit
+def _next_max(au, ax, lo, hi, dd, x, tlo, thi):  # pragma: no cover - compiled
+    """f(x): the largest next state x + dd·u from x (clipped to [tlo, thi]); ok = 0 when x has no step."""
+    u, ok = _u_max(au, ax, lo, hi, dd, x, tlo, thi, 0.0)
+    return min(max(x + dd * u, tlo), thi), ok
+
+
+@jit
+def _trim(au, ax, lo, hi, dd, x_lo, x_hi, tlo, thi, a, b, c, tol, gain, slack, iterations):  # pragma: no cover
+    """``_Passes._trim`` with exact projections: (trimmed top, number of LPs)."""
+    scale = max(1.0, thi)
+    n = 1
+    f_hi, ok = _next_max(au, ax, lo, hi, dd, x_hi, tlo, thi)
+    if ok == 0 or f_hi >= min(x_hi, thi) - tol * scale:
+        return x_hi, n
+    n += 1
+    m = _fill(au, ax, lo, hi, dd, x_lo, x_hi, tlo, thi, -dd, -1.0, a, b, c)  # w = −(x + dd·u)
+    w_lo, _, ok = _project(a, b, c, m)
+    if ok == 0:
+        return x_hi, n
+    best = min(-w_lo, thi)
+    if best <= f_hi + gain * scale:
+        return x_hi, n
+    n += 1
+    m = _fill(au, ax, lo, hi, dd, x_lo, x_hi, best - slack * scale, thi, 0.0, -1.0, a, b, c)  # w = −x
+    w_lo, _, ok = _project(a, b, c, m)
+    if ok == 0:
+        return x_hi, n
+    xa = min(max(-w_lo, x_lo), x_hi)
+    n += 1
+    f_a, ok = _next_max(au, ax, lo, hi, dd, xa, tlo, thi)
+    if ok == 0:
+        return x_hi, n
+    ga = f_a - xa
+    xb = x_hi
+    gb = f_hi - x_hi
+    if ga <= 0.0:
+        return xa, n
+    side = 0
+    for _ in range(iterations):
+        xc = xb - gb * (xb - xa) / (gb - ga)
+        n += 1
+        f_c, ok = _next_max(au, ax, lo, hi, dd, xc, tlo, thi)
+        if ok == 0:
+            break
+        gc = f_c - xc
+        if abs(gc) <= tol * scale:
+            return xc, n
+        if gc > 0.0:
+            xa = xc
+            ga = gc
+            if side > 0:
+                gb *= 0.5
+            side = 1
+        else:
+            xb = xc
+            gb = gc
+            if side < 0:
+                ga *= 0.5
+            side = -1
+    return xa, n
+
+
+@jit
+def _targets(Au, Ax, lo, hi, dd, x_upper, K, T, tol, gain, slack, iterations):  # pragma: no cover - compiled
+    """``_Passes._targets`` into T (N+1, 2); returns (number of LPs, ok) with ok = 0 when a set became empty."""
+    N, r = Au.shape
+    m_max = 2 * r + 4
+    a = np.empty(m_max)
+    b = np.empty(m_max)
+    c = np.empty(m_max)
+    T[:, :] = K
+    n_lps = 0
+    for k in range(N - 1, -1, -1):
+        tlo = T[k + 1, 0]
+        thi = T[k + 1, 1]
+        if T[k + 1, 0] != K[k + 1, 0] or T[k + 1, 1] != K[k + 1, 1]:
+            n_lps += 2
+            m = _fill(Au[k], Ax[k], lo[k], hi[k], dd[k], 0.0, x_upper[k], tlo, thi, 0.0, 1.0, a, b, c)
+            x_lo, x_hi, ok = _project(a, b, c, m)
+            if ok == 0:
+                return n_lps, 0
+            x_lo = max(x_lo, 0.0)
+            x_hi = min(x_hi, x_upper[k])
+            T[k, 0] = x_lo
+            T[k, 1] = max(x_hi, x_lo)
+        if T[k, 1] > T[k, 0] and _falls(Au[k], Ax[k], lo[k], hi[k], dd[k]):
+            top, n = _trim(
+                Au[k], Ax[k], lo[k], hi[k], dd[k], T[k, 0], T[k, 1], tlo, thi, a, b, c, tol, gain, slack, iterations
+            )
+            T[k, 1] = top
+            n_lps += n
+    return n_lps, 1
+
+
+@jit
 def _reachable(Au, Ax, lo, hi, dd, x_upper, b_start, chi, L):  # pragma: no cover - compiled
     """One-step sets χ_k and reachable sets L_k (both (N+1, 2), NaN past an empty set)."""
     N, r = Au.shape
@@ -253,7 +347,7 @@ def _reachable(Au, Ax, lo, hi, dd, x_upper, b_start, chi, L):  # pragma: no cove
     return 0
 
 
-@_jit
+@jit
 def _row_ranges(Au, Ax, lo, hi, dd, X, w_min, w_max):  # pragma: no cover - compiled
     """Range of every row over its stage's polygon, into w_min, w_max (N, r); returns the first empty stage or −1.
 
@@ -383,6 +477,18 @@ class ExactStageSolver(StageSolver):
         x = np.empty(self.data.N + 1)
         bad = _forward(self._Au, self._Ax, self._lo, self._hi, self._dd, np.ascontiguousarray(K), float(x0), x)
         return x, int(bad), time.perf_counter() - t0
+
+    def greedy_targets(self, K: np.ndarray) -> tuple[np.ndarray | None, int, float]:
+        """The greedy pass's targets (``_Passes.targets``), None if a set became empty; LPs; seconds."""
+        from .toppra_lp import TRIM_GAIN, TRIM_ITERATIONS, TRIM_SLACK, TRIM_TOL
+
+        t0 = time.perf_counter()
+        T = np.empty((self.data.N + 1, 2))
+        n_lps, ok = _targets(
+            self._Au, self._Ax, self._lo, self._hi, self._dd, self._xu, np.ascontiguousarray(K, dtype=float), T,
+            TRIM_TOL, TRIM_GAIN, TRIM_SLACK, TRIM_ITERATIONS,
+        )  # fmt: skip
+        return (T if ok else None), int(n_lps), time.perf_counter() - t0
 
     def reachable_sets(self, b_start: float) -> tuple[np.ndarray, int, float]:
         """Reachable sets L_k ∩ χ_k, shape (N+1, 2), NaN rows past an empty set; −1; seconds."""

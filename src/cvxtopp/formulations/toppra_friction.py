@@ -86,45 +86,37 @@ def _sqrt_columns(problem: Problem) -> np.ndarray:
     return np.flatnonzero((problem.rows.H != 0.0).any(axis=0))
 
 
-def linearised_stage_data(
-    problem: Problem, b_bar_hat: np.ndarray, ratios: tuple[float, ...] = CHORD_RATIOS
-) -> StageData:
-    """Stage rows with √b̂ replaced by its tangent (concave side) and chords (convex side) around b̄.
+def _linearisation(
+    b_bar: np.ndarray, X: np.ndarray, ratios: tuple[float, ...]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Tangent (α, β) at c and chords (σ, γ) of √ on [0, X] around b̄, each stage's row at once.
 
     Parameters
     ----------
-    problem : Problem
-    b_bar_hat : ndarray, shape (N,)
-        Linearisation points b̄ at the constraint points [(path units/s)²] (b̂ of the previous profile).
-    ratios : tuple of float
-        Interior chord nodes as multiples of b̄ (besides 0, b̄ itself and the domain end X).
+    b_bar, X : ndarray, shape (N,)
+        Linearisation points and the largest value of the √ argument the stage can reach.
 
     Returns
     -------
-    StageData
-        Rows of shape (N, r_lin + n_sqrt·(2 + len(ratios))): the rows without √b̂ unchanged, then per
-        √-carrying row one tangent row and the chord rows (degenerate chords are repeated copies).
+    alpha, beta : ndarray, shape (N,)
+        t(b) = α·b + β, the tangent at c = clip(b̄, floor, X).
+    sigma, gamma : ndarray, shape (N, m)
+        Chords ℓ_i(b) = σ_i·b + γ_i of the concave interpolant on 0, ratios·c, c, X.
+    excess : ndarray, shape (N, m)
+        max of ℓ_i − t on [0, min(X, REDUNDANT_RANGE·c)] (each chord row's implied other side).
     """
-    rows = problem.rows
-    base = StageData.linear(problem)
-    _, w1 = problem.weights
-    cols = _sqrt_columns(problem)
-    lin = np.setdiff1d(np.arange(rows.F.shape[1]), cols)
-    N = base.N
-    du = base.two_delta * w1  # b̂ = x + du·u
-    x_up = base.x_upper
-    w0 = 1.0 - w1
-    X = w0 * x_up[:-1] + w1 * x_up[1:]  # largest b̂ reachable in stage k
-    b_bar = np.maximum(np.asarray(b_bar_hat, dtype=float), 0.0)
+    N = b_bar.shape[0]
+    b_bar = np.maximum(np.asarray(b_bar, dtype=float), 0.0)
     floor = 1e-8 * max(float(b_bar.max(initial=0.0)), 1e-4)
     c = np.minimum(np.maximum(b_bar, floor), X)
     alpha, beta = 0.5 / np.sqrt(c), 0.5 * np.sqrt(c)
-
     # chord nodes (N, m+1): 0, the ratios·c and c (sorted, clipped to X), X
     mult = np.sort(np.asarray(tuple(ratios) + (1.0,), dtype=float))
     nodes = np.concatenate([np.zeros((N, 1)), np.minimum(c[:, None] * mult[None, :], X[:, None]), X[:, None]], axis=1)
     p, q = nodes[:, :-1], nodes[:, 1:]
-    degenerate = q - p <= 1e-12 * X[:, None]
+    # a chord is degenerate when its nodes coincide (clipped to X), judged at its own scale: against X a
+    # chord near a tiny c would count as degenerate and be replaced by one that lies above √ at 0
+    degenerate = q - p <= 1e-12 * q
     sigma = 1.0 / (np.sqrt(p) + np.sqrt(q) + np.where(degenerate, 1.0, 0.0))
     gamma = np.sqrt(p) - sigma * p
     # degenerate chords (nodes clipped to X) copy the last proper chord, which ends at X
@@ -133,9 +125,44 @@ def linearised_stage_data(
     gamma = np.where(degenerate, gamma[np.arange(N), last][:, None], gamma)
     x_red = np.minimum(X, REDUNDANT_RANGE * c)[:, None]
     excess = np.maximum(gamma - beta[:, None], (sigma - alpha[:, None]) * x_red + gamma - beta[:, None])  # max ℓ−t
+    return alpha, beta, sigma, gamma, excess
+
+
+def linearised_stage_data(problem: Problem, b_bar: np.ndarray, ratios: tuple[float, ...] = CHORD_RATIOS) -> StageData:
+    """Stage rows with each √ term replaced by its tangent (concave side) and chords (convex side) around b̄.
+
+    A row's √ argument is b at its own point, b̂ + E·u = x + (2Δ_k w1 + E)·u (E = 0 at the scheme's point).
+
+    Parameters
+    ----------
+    problem : Problem
+    b_bar : ndarray, shape (N+1,)
+        The grid profile to linearise around [(path units/s)²] (the previous pass's b); each row is linearised
+        at its own point's b on it.
+    ratios : tuple of float
+        Interior chord nodes as multiples of b̄ (besides 0, b̄ itself and the domain end X).
+
+    Returns
+    -------
+    StageData
+        Rows of shape (N, r_lin + n_sqrt·(2 + len(ratios))): the rows without √ terms unchanged, then per
+        √-carrying row one tangent row and the chord rows (degenerate chords are repeated copies).
+    """
+    rows = problem.rows
+    base = StageData.linear(problem)
+    _, w1 = problem.weights
+    cols = _sqrt_columns(problem)
+    lin = np.setdiff1d(np.arange(rows.F.shape[1]), cols)
+    x_up = base.x_upper
+    b_grid = np.maximum(np.asarray(b_bar, dtype=float), 0.0)
+    point_b = rows.sqrt_arg(np.diff(b_grid) / base.two_delta, problem.b_hat(b_grid))  # (N, r)
 
     Au, Ax, lo, hi = [base.Au[:, lin]], [base.Ax[:, lin]], [base.lo[:, lin]], [base.hi[:, lin]]
     for j in cols:
+        du = base.two_delta * w1 + rows.E[:, j]  # the √ argument is x + du·u
+        theta = du / base.two_delta
+        X = (1.0 - theta) * x_up[:-1] + theta * x_up[1:]  # largest b the stage can reach at the row's point
+        alpha, beta, sigma, gamma, excess = _linearisation(point_b[:, j], X, ratios)
         Hj = rows.H[:, j]
         au, ax, lo_j, hi_j = base.Au[:, j], base.Ax[:, j], base.lo[:, j], base.hi[:, j]
         # tangent row (two-sided: its convex side is implied by the chord rows)
@@ -175,7 +202,8 @@ def solve_toppra_friction(problem: Problem, solver: str | None = None, **options
         Stage-LP backend name, as for ``toppra-lp``.
     **options
         ``ccp_tol`` (1e-9): stop when |ΔT| ≤ ccp_tol·T; ``ccp_max_iter`` (30): most linearised passes;
-        ``reachable`` (True): compute the reachable sets of the returned pass; ``chord_ratios``
+        ``reachable`` (True): compute the reachable sets of the returned pass; ``trim`` (``"stalls"``): the
+        greedy pass's targets as in ``toppra-lp``; ``chord_ratios``
         (:data:`CHORD_RATIOS`). The rest go to the stage solver.
 
     Returns
@@ -191,6 +219,7 @@ def solve_toppra_friction(problem: Problem, solver: str | None = None, **options
         the message names the stage.
     """
     reachable = bool(options.pop("reachable", True))
+    trim = options.pop("trim", "stalls")
     ccp_tol = float(options.pop("ccp_tol", 1e-9))  # type: ignore[arg-type]
     ccp_max_iter = int(options.pop("ccp_max_iter", 30))  # type: ignore[arg-type]
     ratios = tuple(float(r) for r in options.pop("chord_ratios", CHORD_RATIOS))  # type: ignore[union-attr]
@@ -208,7 +237,7 @@ def solve_toppra_friction(problem: Problem, solver: str | None = None, **options
         t0 = time.perf_counter()
         stage = make_stage_solver(solver, data, dict(solver_options))
         build += time.perf_counter() - t0
-        passes = _Passes(problem, stage)
+        passes = _Passes(problem, stage, trim=trim)
         try:
             K = passes.controllable()
             profile = passes.forward(K)
@@ -222,7 +251,7 @@ def solve_toppra_friction(problem: Problem, solver: str | None = None, **options
 
     # pass 0: Coulomb only (the rows without their √ terms); its profile is only a linearisation point
     start, _, _, _ = run_pass(StageData.linear(problem))
-    b_bar = problem.b_hat(start.b)
+    b_bar = start.b
 
     history: list[float] = []
     best: tuple[Profile, np.ndarray, StageSolver, StageData] | None = None
@@ -271,7 +300,7 @@ def solve_toppra_friction(problem: Problem, solver: str | None = None, **options
                 break
         if passes_run >= ccp_max_iter:
             break
-        data = linearised_stage_data(problem, problem.b_hat(profile.b), ratios)
+        data = linearised_stage_data(problem, profile.b, ratios)
         try:
             profile, K, _, stage = run_pass(data)
         except InfeasibleError as exc:

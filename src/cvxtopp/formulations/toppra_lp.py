@@ -7,7 +7,9 @@ scheme into the coefficients (Au = F + 2Δ w1 G, Ax = G).
 
 * controllable sets (backward): K_N = {b_N}; K_k = [min x, max x] over admissible (u, x) at k with
   0 ≤ x ≤ b_upper_k and x + 2Δ_k u ∈ K_{k+1} — two 2-variable LPs per stage;
-* greedy forward pass: x_0 = b_0; u_k = max u with (u, x_k) admissible and x_k + 2Δ_k u ∈ K_{k+1};
+* greedy forward pass: x_0 = b_0; u_k = max u with (u, x_k) admissible and x_k + 2Δ_k u ∈ T_{k+1}, where the
+  targets T_k ⊆ K_k are K_k with the tops of "falling" stages trimmed (:meth:`_Passes.targets`: near a
+  zero-inertia point the top of K_k can be a state whose only steps stop the robot, ṡ_{k+1} ≈ 0);
 * reachable sets: L_0 = {b_0}; L_{k+1} = {x + 2Δ_k u : x ∈ L_k, (u, x) admissible} ∩ χ_{k+1}, with
   χ_k the states from which one admissible step into [0, b_upper_{k+1}] exists (χ_N = [0, b_upper_N]).
 
@@ -73,6 +75,19 @@ class StageData:
     def N(self) -> int:
         """Number of stages."""
         return int(self.Au.shape[0])
+
+    def falling_stages(self) -> np.ndarray:
+        """Stages whose largest next state can fall as the state rises, shape (N,) bool.
+
+        Where row i bounds u, the next state is x + 2Δ·(h_i − Ax_i·x)/Au_i, of slope 1 − 2Δ·Ax_i/Au_i in x:
+        negative when |Au_i| < 2Δ·|Ax_i| with the same sign, i.e. near a zero-inertia point (m_i(s) = Au_i
+        crosses zero and the row is almost a bound on b alone). Elsewhere the largest next state is
+        nondecreasing in x_k and the plain greedy pass is optimal step by step.
+        """
+        t = self.two_delta[:, None] * self.Ax
+        bounded = np.isfinite(self.lo) | np.isfinite(self.hi)
+        falls = ((self.Au > 0.0) & (t > self.Au)) | ((self.Au < 0.0) & (t < self.Au))
+        return np.asarray((falls & bounded).any(axis=1))
 
 
 class StageSolver:
@@ -327,6 +342,15 @@ class CvxpyStageSolver(StageSolver):
         return (float(value) if value is not None else float("nan")), out
 
 
+#: trimming of the greedy targets (:meth:`_Passes._trim`), relative to max(1, max K_{k+1}): f_k(hi) within
+#: TRIM_TOL of min(hi, max K_{k+1}) keeps hi, as does a rise of f_k to the left of hi below TRIM_GAIN (far
+#: above the stage LPs' ~1e-10); the largest maximiser of f_k is located to TRIM_SLACK, the crossing
+#: f_k(x) = x to TRIM_TOL within TRIM_ITERATIONS chords.
+TRIM_TOL = 1e-9
+TRIM_GAIN = 1e-8
+TRIM_SLACK = 1e-10
+TRIM_ITERATIONS = 30
+
 StageSolverFactory = Callable[[StageData, dict[str, object]], StageSolver]
 
 #: stage-LP backends by ``--solver`` name; CVXPY LP solvers are added lazily in :func:`make_stage_solver`.
@@ -354,9 +378,12 @@ def make_stage_solver(name: str | None, data: StageData, options: dict[str, obje
 class _Passes:
     """The three TOPP-RA passes over one StageData, counting iterations and solver time."""
 
-    def __init__(self, problem: Problem, stage: StageSolver) -> None:
+    def __init__(self, problem: Problem, stage: StageSolver, trim: bool | str = "stalls") -> None:
         self.problem = problem
         self.stage = stage
+        if trim not in (True, False, "stalls"):
+            raise InvalidInputError("trim", trim, 'must be True, False or "stalls"')
+        self.trim: bool | str = "stalls" if isinstance(trim, str) else bool(trim)  # see :meth:`forward`
         self.iterations = 0
         self.seconds = 0.0
         self.inaccurate = False
@@ -411,17 +438,7 @@ class _Passes:
             K = np.empty((N + 1, 2))
             K[N] = (p.b_end, p.b_end)
             for k in range(N - 1, -1, -1):
-                tlo, thi = K[k + 1]
-                bounds = []
-                for c in ((0.0, 1.0), (0.0, -1.0)):
-                    z, out = self.stage.lp2(k, c, 0.0, float(d.x_upper[k]), tlo, thi)
-                    err = self._infeasible(out, k, "controllable set")
-                    if err is not None:
-                        raise err
-                    self._account(out, k)
-                    bounds.append(z[1])
-                lo_k, hi_k = max(bounds[0], 0.0), min(bounds[1], float(d.x_upper[k]))
-                K[k] = (lo_k, max(hi_k, lo_k))
+                K[k] = self._one_step_set(k, *K[k + 1], raise_empty=True)
         # the sets' ends come from interior-point LPs, located to ~1e-9 relative (the forward pass widens rows
         # up to 1e-7 for the same reason): b_start within 1e-7 of K_0 is inside (found by property tests)
         tol = 1e-7 * max(1.0, K[0, 1])
@@ -431,33 +448,185 @@ class _Passes:
             )
         return K
 
+    def _one_step_set(self, k: int, tlo: float, thi: float, raise_empty: bool) -> tuple[float, float] | None:
+        """[min x, max x] over admissible (u, x) at k with 0 ≤ x ≤ b_upper_k, x + 2Δ_k u ∈ [tlo, thi].
+
+        None when that set is empty and not ``raise_empty`` (else the diagnosed error is raised).
+        """
+        d = self.stage.data
+        bounds = []
+        for c in ((0.0, 1.0), (0.0, -1.0)):
+            z, out = self.stage.lp2(k, c, 0.0, float(d.x_upper[k]), tlo, thi)
+            if not out.ok and not raise_empty:
+                self._spend(out)
+                return None
+            err = self._infeasible(out, k, "controllable set")
+            if err is not None:
+                raise err
+            self._account(out, k)
+            bounds.append(z[1])
+        lo_k, hi_k = max(bounds[0], 0.0), min(bounds[1], float(d.x_upper[k]))
+        return lo_k, max(hi_k, lo_k)
+
+    def targets(self, K: np.ndarray) -> np.ndarray:
+        """The greedy pass's target sets T_k ⊆ K_k, shape (N+1, 2): K with the tops of falling stages trimmed.
+
+        At a falling stage (:meth:`StageData.falling_stages`, a zero-inertia point) the largest next state
+        f_k(x) from x falls as x rises, and the top of K_k can be a state that is controllable only by a step
+        that lands at the bottom of K_{k+1}: the greedy pass, which rides the top of the sets, stops the robot
+        there (ṡ ≈ 0) and starts it again. The discrete constraints do not force this (the SOCP on the same
+        grid passes at full speed): the row of the zero-inertia point pins b_k ≈ h/G with a tilt F·u/G that
+        only a huge deceleration u exploits. T_k keeps the states x of K_k whose best step does not fall
+        below both x and the top of T_{k+1} (f_k(x) ≥ min(x, max T_{k+1}); :meth:`_trim`), and T_{k−1}, … are
+        the one-step sets of the trimmed T_k. Every T_k is a subset of K_k, so the greedy profile stays
+        feasible; where no top is trimmed T = K and the pass is the plain one. K itself (the Result's
+        ``controllable``) is not changed. If b_start falls outside T_0, K is used.
+        """
+        p = self.problem
+        kernel = getattr(self.stage, "greedy_targets", None)
+        T: np.ndarray | None
+        if kernel is not None:
+            T, n_lps, seconds = kernel(K)
+            self.iterations += n_lps
+            self.seconds += seconds
+        else:
+            T = self._targets(K)
+        tol = 1e-7 * max(1.0, K[0, 1])
+        if T is None or not (T[0, 0] - tol <= p.b_start <= T[0, 1] + tol):
+            return K
+        return T
+
+    def _targets(self, K: np.ndarray) -> np.ndarray | None:
+        """:meth:`targets` by per-stage LPs; None when a trimmed set became empty."""
+        d = self.stage.data
+        falling = d.falling_stages()
+        T = K.copy()
+        for k in range(d.N - 1, -1, -1):
+            tlo, thi = float(T[k + 1, 0]), float(T[k + 1, 1])
+            if T[k + 1, 1] != K[k + 1, 1] or T[k + 1, 0] != K[k + 1, 0]:
+                bounds = self._one_step_set(k, tlo, thi, raise_empty=False)
+                if bounds is None:
+                    return None
+                T[k] = bounds
+            if falling[k] and T[k, 1] > T[k, 0]:
+                T[k, 1] = self._trim(k, float(T[k, 0]), float(T[k, 1]), tlo, thi)
+        return T
+
+    def _trim(self, k: int, lo: float, hi: float, tlo: float, thi: float) -> float:
+        """The largest x in [lo, hi] with f_k(x) ≥ min(x, thi), f_k(x) the largest next state from x.
+
+        f_k is concave (the projection of a polygon). If f_k(hi) ≥ min(hi, thi), or f_k does not rise to
+        the left of hi, hi is kept. Otherwise x_a (the largest maximiser of f_k) is found by two LPs, and
+        the answer is x_a if f_k(x_a) < x_a, else the crossing f_k(x) = x in [x_a, hi], by regula falsi
+        (Illinois; f_k is piecewise linear, one chord is usually exact). Any value in [lo, hi] keeps the
+        targets feasible; the accuracy only matters for the duration.
+        """
+        dd = float(self.stage.data.two_delta[k])
+        scale = max(1.0, thi)
+
+        def f(x: float) -> float | None:
+            u, out = self._greedy_u(k, x, tlo, thi)
+            if not out.ok:
+                return None
+            self._account(out, k)
+            return min(max(x + dd * u, tlo), thi)
+
+        f_hi = f(hi)
+        if f_hi is None or f_hi >= min(hi, thi) - TRIM_TOL * scale:
+            return hi
+        z, out = self.stage.lp2(k, (-dd, -1.0), lo, hi, tlo, thi)  # max x + 2Δu over [lo, hi]
+        if not out.ok:
+            self._spend(out)
+            return hi
+        self._account(out, k)
+        best = min(float(z[1] + dd * z[0]), thi)
+        if best <= f_hi + TRIM_GAIN * scale:
+            return hi  # f_k does not fall at hi: a genuine bound
+        z, out = self.stage.lp2(k, (0.0, -1.0), lo, hi, best - TRIM_SLACK * scale, thi)  # largest maximiser
+        if not out.ok:
+            self._spend(out)
+            return hi
+        self._account(out, k)
+        a = min(max(float(z[1]), lo), hi)
+        f_a = f(a)
+        if f_a is None:
+            return hi
+        ga, b, gb = f_a - a, hi, f_hi - hi
+        if ga <= 0.0:
+            return a
+        side = 0
+        for _ in range(TRIM_ITERATIONS):
+            c = b - gb * (b - a) / (gb - ga)
+            f_c = f(c)
+            if f_c is None:
+                break
+            gc = f_c - c
+            if abs(gc) <= TRIM_TOL * scale:
+                return c
+            if gc > 0.0:
+                a, ga = c, gc
+                if side > 0:
+                    gb *= 0.5
+                side = 1
+            else:
+                b, gb = c, gc
+                if side < 0:
+                    ga *= 0.5
+                side = -1
+        return a
+
+    def _greedy_u(self, k: int, x: float, tlo: float, thi: float) -> tuple[float, SolveOutcome]:
+        """max u with (u, x) admissible at k and x + 2Δ_k u ∈ [tlo, thi], retried with widened rows."""
+        u, out = self.stage.lp1(k, x, tlo, thi)
+        relax = 0.0
+        while not out.ok and relax < 1e-7:
+            # x_k sits on the boundary of K_k, which an interior-point solver locates to ~1e-9
+            # relative: retry with the rows widened by a tolerance far below grid_violation's 1e-6.
+            self._spend(out)
+            relax = 1e-10 if relax == 0.0 else 10.0 * relax
+            u, out = self.stage.lp1(k, x, tlo, thi, relax=relax)
+        if relax > 0.0 and out.ok:
+            self.relaxed = max(self.relaxed, relax)
+        return u, out
+
     def forward(self, K: np.ndarray) -> Profile:
-        """Greedy forward pass inside the controllable sets."""
+        """Greedy forward pass inside K, or inside the trimmed targets :meth:`targets` (``trim``).
+
+        ``trim="stalls"`` (the default) runs the plain pass and, only when it stops the robot at an interior
+        grid point (:func:`~cvxtopp.scaling.stalled_points`), runs it again inside the targets; ``True``
+        always uses the targets, ``False`` never.
+        """
+        from ..scaling import stalled_points
+
+        p = self.problem
+        if self.trim is True:
+            x = self._greedy(self.targets(K))
+        else:
+            x = self._greedy(K)
+            if self.trim == "stalls" and stalled_points(x, K).size:
+                T = self.targets(K)
+                if T is not K:
+                    x = self._greedy(T)
+        return Profile.from_b(p.s, x)
+
+    def _greedy(self, T: np.ndarray) -> np.ndarray:
+        """The greedy states x_k inside the sets T (K or the targets), shape (N+1,)."""
         p, d = self.problem, self.stage.data
         N = d.N
-        x = self._whole_pass("greedy_forward", N, K, p.b_start)  # None: no kernel, or it failed
+        x = self._whole_pass("greedy_forward", N, T, p.b_start)  # None: no kernel, or it failed
         if x is None:
             x = np.empty(N + 1)
-            x[0] = min(max(p.b_start, K[0, 0]), K[0, 1])
+            x[0] = min(max(p.b_start, T[0, 0]), T[0, 1])
             for k in range(N):
-                tlo, thi = K[k + 1]
-                u, out = self.stage.lp1(k, float(x[k]), tlo, thi)
-                relax = 0.0
-                while not out.ok and relax < 1e-7:
-                    # x_k sits on the boundary of K_k, which an interior-point solver locates to ~1e-9
-                    # relative: retry with the rows widened by a tolerance far below grid_violation's 1e-6.
-                    self._spend(out)
-                    relax = 1e-10 if relax == 0.0 else 10.0 * relax
-                    u, out = self.stage.lp1(k, float(x[k]), tlo, thi, relax=relax)
-                if relax > 0.0 and out.ok:
-                    self.relaxed = max(self.relaxed, relax)
+                tlo, thi = T[k + 1]
+                u, out = self._greedy_u(k, float(x[k]), tlo, thi)
                 err = self._infeasible(out, k, "greedy step (x outside its controllable set)")
                 if err is not None:
                     raise err
                 self._account(out, k)
                 x[k + 1] = min(max(x[k] + d.two_delta[k] * u, tlo), thi)
         x[0], x[N] = p.b_start, p.b_end
-        return Profile.from_b(p.s, x)
+        return x
 
     def reachable(self) -> np.ndarray:
         """L_k for k = 0…N, shape (N+1, 2) (intersected with the one-step sets χ_k)."""
@@ -509,18 +678,23 @@ def solve_toppra_lp(problem: Problem, solver: str | None = None, **options: obje
     solver : str, optional
         Stage-LP backend: a CVXPY LP solver (default ``"CLARABEL"``) or a registered backend.
     **options
-        ``reachable`` (bool, default True): also compute the reachable sets. The rest go to the solver.
+        ``reachable`` (bool, default True): also compute the reachable sets. ``trim`` (default
+        ``"stalls"``): the greedy pass aims at the trimmed targets (:meth:`_Passes.targets`) when the plain
+        pass stops the robot at an interior grid point; ``True``: always (closer to the SOCP optimum wherever
+        the plain pass dips at a zero-inertia point); ``False``: the plain greedy pass of Pham & Pham 2018
+        (that of the ``toppra`` package). The rest go to the solver.
     """
     reachable = bool(options.pop("reachable", True))
+    trim = options.pop("trim", "stalls")
     if problem.rows.has_sqrt:  # viscous friction: repeated linearised passes (toppra_friction.py)
         from .toppra_friction import solve_toppra_friction
 
-        return solve_toppra_friction(problem, solver, reachable=reachable, **options)
+        return solve_toppra_friction(problem, solver, reachable=reachable, trim=trim, **options)
     data = StageData.linear(problem)
     t0 = time.perf_counter()
     stage = make_stage_solver(solver, data, dict(options))
     build = time.perf_counter() - t0
-    passes = _Passes(problem, stage)
+    passes = _Passes(problem, stage, trim=trim)
     K = passes.controllable()
     profile = passes.forward(K)
     L = passes.reachable() if reachable else np.empty((0, 2))
@@ -535,7 +709,7 @@ def solve_toppra_lp(problem: Problem, solver: str | None = None, **options: obje
         status="inaccurate" if passes.inaccurate else "optimal",
         solver_status=passes.last_status,
         timings=Timings(coefficients_s=problem.coefficient_time_s, build_s=build, solve_s=passes.seconds),
-        settings={"scheme": problem.scheme, "reachable": reachable, "solver_options": dict(options)},
+        settings={"scheme": problem.scheme, "reachable": reachable, "trim": trim, "solver_options": dict(options)},
         controllable=K,
         reachable=L,
         iterations=passes.iterations,

@@ -20,9 +20,11 @@ import time
 from collections.abc import Callable
 from dataclasses import replace
 
+from ..certify import checked, exchange, finish
 from ..errors import InfeasibleError, InvalidInputError
 from ..metrics import grid_violation
-from ..result import Result
+from ..problem import Problem
+from ..result import Profile, Result
 from .bezier import BezierOptions, RationalQuadraticBezier, Window, p1_weight, slope_weight, smooth_profile
 from .switches import Switch, SwitchRule, detect_switches
 
@@ -113,12 +115,23 @@ def _bezier_options(options: dict[str, object]) -> BezierOptions:
 
 def _run_bezier(result: Result, name: str, improved: bool, options: dict[str, object]) -> Result:
     opts = _bezier_options(options)
-    problem = result.problem
     t0 = time.perf_counter()
-    before = grid_violation(problem, result.profile)
-    profile, windows, notes = smooth_profile(problem, result.profile, improved=improved, options=opts)
+    before = grid_violation(result.problem, result.profile)
+
+    def produce(p: Problem) -> tuple[Profile, list[Window], list[str]]:
+        return smooth_profile(p, result.profile, improved=improved, options=opts)
+
+    if result.feasibility == "certified":
+        # keep the certificate: windows that leave the limits between grid points get rows there and are
+        # smoothed again (the input profile keeps every limit, so it meets the new rows)
+        ex = exchange(result.problem, produce, lambda out: out[0])
+        problem = ex.problem
+        profile, windows, notes = ex.value  # type: ignore[misc]
+    else:
+        problem = result.problem
+        profile, windows, notes = produce(problem)
     after = grid_violation(problem, profile)
-    elapsed = time.perf_counter() - t0
+    elapsed = time.perf_counter() - t0 - (ex.check_s if result.feasibility == "certified" else 0.0)
     if after > max(opts.violation_tol, before):
         raise InfeasibleError(
             f"{name}: the smoothed profile violates the limits by {after:.3g} (input {before:.3g}); not returned"
@@ -135,13 +148,17 @@ def _run_bezier(result: Result, name: str, improved: bool, options: dict[str, ob
         "weight_rule": opts.weight_rule,
         "switch_threshold": opts.rule.threshold,
     }
-    return result.with_profile(
+    smoothed = result.with_profile(
         profile,
+        problem=problem,
         smoother=name,
         timings=replace(result.timings, smoothing_s=result.timings.smoothing_s + elapsed),
         notes=all_notes,
         settings=settings,
     )
+    if result.feasibility == "certified":
+        return finish(smoothed, ex, name)
+    return checked(smoothed)
 
 
 @register_smoother("bezier", "seed §3.3: quadratic Bezier curve in (s, ṡ) at each switch of s̈, checked and repaired")

@@ -950,7 +950,7 @@ def _local_resolve(
     rounds = LOCAL_CCP_ITERATIONS if model.alpha is not None else 1
     for _ in range(rounds):
         if model.alpha is not None:
-            model.set_tangent(sub.b_hat(b_bar))
+            model.set_tangent(b_bar)
         try:
             with warnings.catch_warnings():  # an inaccurate solve is judged by the window check, not trusted
                 warnings.simplefilter("ignore")

@@ -1,0 +1,259 @@
+"""Certified solves: an exchange method that makes a profile keep every limit on every whole interval.
+
+On interval k the time law is b(s) = b_k + 2a_k(s − s_k), so at a fixed s inside it every torque and
+acceleration row is linear in (a_k, b_k), and so is the velocity row q′_j(s)²·b(s) ≤ v_j². "The row holds on
+the whole interval" is the intersection of these half-spaces over s, a convex set (semi-infinite constraints;
+Hettich & Kortanek, "Semi-infinite programming", SIAM Review 1993, §7 on exchange methods).
+
+:func:`certified_solve` solves the problem (``interpolation``: rows at both ends of each interval), runs the
+independent dense check (:func:`cvxtopp.feasibility.dense_check`, RNEA), adds a row at the worst point of every
+(interval, channel) whose excess is above :data:`ADD_LIMIT` (:class:`cvxtopp.problem.InteriorPoints`), and
+solves again, until the check finds no excess above :data:`~cvxtopp.feasibility.CONTINUOUS_LIMIT` or
+:data:`MAX_ROUNDS` rounds have run. Each round's problem contains the previous one's rows, so durations rise
+monotonically towards the optimum of the semi-infinite problem, from below the certified profile's.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import time
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TypeVar
+
+import numpy as np
+
+from .feasibility import CONTINUOUS_LIMIT, ContinuousCheck, dense_check
+from .problem import InteriorPoints, Problem
+from .result import Profile, Result, Timings
+
+log = logging.getLogger(__name__)
+
+__all__ = [
+    "certified_solve",
+    "checked",
+    "exchange",
+    "exchange_points",
+    "finish",
+    "Exchange",
+    "ContinuityWarning",
+    "MAX_ROUNDS",
+    "ADD_LIMIT",
+]
+
+T = TypeVar("T")
+
+#: exchange rounds after the first solve
+MAX_ROUNDS = 8
+#: an (interval, channel) whose excess is above this gets rows (:func:`exchange_points`)
+ADD_LIMIT = 0.1 * CONTINUOUS_LIMIT
+#: the excess the spread rows of :func:`exchange_points` aim to leave
+AIM = 0.2 * CONTINUOUS_LIMIT
+#: at most this many spread rows per (interval, channel) and round
+MAX_SPREAD = 7
+
+
+class ContinuityWarning(UserWarning):
+    """A profile exceeds a limit between grid points by more than CONTINUOUS_LIMIT."""
+
+
+def _with_check(result: Result, check: ContinuousCheck, rounds: int, check_s: float) -> Result:
+    feasibility = "certified" if check.certified else "grid-only"
+    t = result.timings
+    return dataclasses.replace(
+        result,
+        continuous_excess=check.worst,
+        feasibility=feasibility,
+        exchange_rounds=rounds,
+        timings=dataclasses.replace(t, check_s=t.check_s + check_s),
+    )
+
+
+def checked(result: Result) -> Result:
+    """``result`` with its dense check recorded; a warning and a note when it is only grid-feasible."""
+    check = dense_check(result.problem, result.profile)
+    out = _with_check(result, check, 0, check.seconds)
+    if not check.certified:
+        k, theta, (kind, joint) = check.where_worst()
+        msg = (
+            f"{result.method}/{result.solver} ({result.problem.scheme}): grid-feasible only; between grid points"
+            f" the {kind} limit of joint {joint} is exceeded by {check.worst:.3g} (relative) at"
+            f" s={_s_at(result.problem, k, theta):.6g}"
+        )
+        log.info(msg)
+        out = dataclasses.replace(out, notes=(*out.notes, msg))
+    return out
+
+
+def _s_at(problem: Problem, k: int, theta: float) -> float:
+    return float(problem.s[k] + theta * (problem.s[k + 1] - problem.s[k]))
+
+
+def exchange_points(check: ContinuousCheck) -> InteriorPoints:
+    """New rows for every (interval, channel) whose excess e is above :data:`ADD_LIMIT`.
+
+    One at its worst point θ*, and m equally spaced ones, θ = j/(m + 1): where a limit is active along a whole
+    arc (a saturated torque, a velocity plateau) the worst point moves between the rows after each solve, and
+    with rows spaced h apart the excess left is about e·h² (the rows' second derivative in θ). m + 1 =
+    √(e/:data:`AIM`) makes that ≈ AIM, so most channels need one round; m ≤ :data:`MAX_SPREAD`. The
+    neighbouring intervals of the same channel get as many rows (at a switch of s̈ the worst point moves into
+    them once this interval's rows hold).
+    """
+    k, c = np.nonzero(check.excess > ADD_LIMIT)
+    e = check.excess[k, c]
+    m = np.clip(np.ceil(np.sqrt(e / AIM)) - 1, 0, MAX_SPREAD).astype(int)
+    # the same channel on the neighbouring intervals, with as many rows: at a switch of s̈ the worst point
+    # moves to the next interval once this one's rows hold
+    N = check.excess.shape[0]
+    spread = np.zeros(check.excess.shape, dtype=int) - 1
+    for shift in (-1, 1, 0):
+        kk = k + shift
+        ok = (kk >= 0) & (kk < N)
+        np.maximum.at(spread, (kk[ok], c[ok]), m[ok])
+    k, c = np.nonzero(spread >= 0)
+    m = spread[k, c]
+    reps = m + 1
+    stage, channel = np.repeat(k, reps), np.repeat(c, reps)
+    j = np.arange(reps.sum()) - np.repeat(np.cumsum(reps) - reps, reps)  # 0…m within each group
+    theta = np.where(j == 0, np.repeat(check.theta[k, c], reps), j / np.repeat(reps, reps))
+    return InteriorPoints(stage=stage, theta=theta, channel=channel)
+
+
+@dataclass(frozen=True, eq=False)
+class Exchange:
+    """What :func:`exchange` ends with.
+
+    Attributes
+    ----------
+    problem : Problem
+        The last round's problem (the caller's plus the interior rows added).
+    value : object
+        The last round's output of ``produce``.
+    check : ContinuousCheck
+        The dense check of its profile.
+    rounds : int
+        Exchange rounds after the first call.
+    history : tuple of float
+        The worst excess after each call.
+    check_s : float
+        Time spent in the dense checks [s].
+    """
+
+    problem: Problem
+    value: object
+    check: ContinuousCheck
+    rounds: int
+    history: tuple[float, ...]
+    check_s: float
+
+    def note(self, what: str) -> str:
+        """One line for a Result's notes: how the certificate was reached, or where it failed."""
+        check = self.check
+        if check.certified:
+            return (
+                f"{what} certified: {self.rounds} exchange round(s), {len(self.problem.interior)} interior rows;"
+                f" excess between grid points {check.worst:.2g} (dense check, {check.points} points per interval"
+                " + local maxima)"
+            )
+        k, theta, (kind, joint) = check.where_worst()
+        return (
+            f"{what} not certified after {self.rounds} exchange rounds: the {kind} limit of joint {joint} is"
+            f" exceeded by {check.worst:.3g} (relative) at s={_s_at(self.problem, k, theta):.6g}, between grid"
+            f" points (excess by round: {', '.join(f'{w:.2g}' for w in self.history)})"
+        )
+
+
+def exchange(
+    problem: Problem,
+    produce: Callable[[Problem], T],
+    profile_of: Callable[[T], Profile],
+    max_rounds: int = MAX_ROUNDS,
+) -> Exchange:
+    """Call ``produce`` on ``problem``, then on it with :func:`exchange_points` added, until certified.
+
+    Parameters
+    ----------
+    problem : Problem
+        Any scheme; its own :attr:`~cvxtopp.Problem.interior` points are kept.
+    produce : callable
+        ``produce(problem)`` → a value whose profile ``profile_of`` gives (a Result, a smoothed profile, …).
+    max_rounds : int
+        Exchange rounds after the first call.
+    """
+    current = problem
+    history: list[float] = []
+    check_s = 0.0
+    for rounds in range(max_rounds + 1):
+        value = produce(current)
+        t0 = time.perf_counter()
+        check = dense_check(current, profile_of(value))
+        check_s += time.perf_counter() - t0
+        history.append(check.worst)
+        if check.certified or rounds == max_rounds:
+            break
+        new = exchange_points(check)
+        log.debug("certify round %d: %d new rows (worst excess %.3g)", rounds + 1, len(new), check.worst)
+        current = current.with_interior(current.interior.merged(new))
+    return Exchange(current, value, check, rounds, tuple(history), check_s)
+
+
+def finish(result: Result, ex: Exchange, what: str) -> Result:
+    """``result`` with the outcome of ``ex`` recorded: feasibility, excess, rounds, a note; a warning and
+    status ``"inaccurate"`` when it is not certified."""
+    out = _with_check(result, ex.check, ex.rounds, ex.check_s)
+    note = ex.note(what)
+    if not ex.check.certified:
+        log.warning(note)
+        warnings.warn(note, ContinuityWarning, stacklevel=3)
+        out = dataclasses.replace(out, status="inaccurate")
+    return dataclasses.replace(out, notes=(*out.notes, note))
+
+
+def certified_solve(problem: Problem, run: Callable[[Problem], Result], max_rounds: int = MAX_ROUNDS) -> Result:
+    """Solve ``problem`` with ``run`` and exchange rounds until the dense check certifies the profile.
+
+    Parameters
+    ----------
+    problem : Problem
+        Any scheme; its own :attr:`~cvxtopp.Problem.interior` points are kept.
+    run : callable
+        ``run(problem) -> Result`` (a formulation on a problem).
+    max_rounds : int
+        Exchange rounds after the first solve.
+
+    Returns
+    -------
+    Result
+        On the last round's problem (the caller's with the added interior rows), ``feasibility``
+        ``"certified"`` when its excess is ≤ CONTINUOUS_LIMIT; otherwise ``"grid-only"``, status
+        ``"inaccurate"``, a note and a :class:`ContinuityWarning`. Timings and iterations add up every round.
+    """
+    runs: list[Result] = []
+
+    def produce(p: Problem) -> Result:
+        runs.append(run(p))
+        return runs[-1]
+
+    ex = exchange(problem, produce, lambda r: r.profile, max_rounds)
+    result = runs[-1]
+    timings = Timings(
+        coefficients_s=ex.problem.coefficient_time_s,
+        build_s=sum(r.timings.build_s for r in runs),
+        solve_s=sum(r.timings.solve_s for r in runs),
+        smoothing_s=result.timings.smoothing_s,
+    )
+    result = dataclasses.replace(
+        result,
+        timings=timings,
+        iterations=sum(r.iterations for r in runs),
+        settings={**dict(result.settings), "certify": True},
+    )
+    return finish(result, ex, "profile")
+
+
+def is_certified(result: Result) -> bool:
+    """True when ``result`` was checked and keeps every limit between grid points to CONTINUOUS_LIMIT."""
+    return result.feasibility == "certified" and math.isfinite(result.continuous_excess)
