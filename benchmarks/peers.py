@@ -81,20 +81,34 @@ class Run:
     status: str
     solve_s: float = float("nan")  # cvxtopp only: Result.timings.solve_s
     build_s: float = float("nan")  # cvxtopp only: Result.timings.build_s
+    rounds: int = 0  # cvxtopp only: exchange rounds of the certified solve
+    check_s: float = float("nan")  # cvxtopp only: the dense checks, Result.timings.check_s
+    excess: float = float("nan")  # cvxtopp only: the excess between grid points, Result.continuous_excess
 
 
 def _duration(s: np.ndarray, b: np.ndarray) -> float:
     return ct.Profile.from_b(s, np.maximum(b, 0.0)).duration
 
 
-def run_ours(robot: ct.Robot, path: ct.JointPath, N: int, method: str, solver: str | None, **options: object) -> Run:
+def run_ours(
+    robot: ct.Robot, path: ct.JointPath, N: int, method: str, solver: str | None, scheme: str, **options: object
+) -> Run:
     t0 = time.perf_counter()
-    problem = ct.Problem(robot, path, N)
+    problem = ct.Problem(robot, path, N, scheme=scheme)
     if method == "toppra-lp":
         options["reachable"] = False
     result = ct.solve(problem, method, solver=solver, **options)
     seconds = time.perf_counter() - t0
-    return Run(seconds, result.duration, result.solver_status, result.timings.solve_s, result.timings.build_s)
+    return Run(
+        seconds,
+        result.duration,
+        result.solver_status,
+        result.timings.solve_s,
+        result.timings.build_s,
+        result.exchange_rounds,
+        result.timings.check_s,
+        result.continuous_excess,
+    )
 
 
 def run_toppra(robot: ct.Robot, path: ct.JointPath, N: int) -> Run:
@@ -162,6 +176,8 @@ def _importable(module: str) -> bool:
 
 Tool = Callable[[ct.Robot, ct.JointPath, int], Run]
 
+COLLOCATION_SOCP = "cvxtopp socp (collocation)"
+COLLOCATION_EXACT = "cvxtopp toppra-lp (exact, collocation)"
 BEFORE_SOCP = "before: socp via the CVXPY model"
 BEFORE_RA = "before: toppra-lp via CVXPY DPP re-solves"
 #: default --max-n: the slow "before" rows stop at N = 1000
@@ -171,12 +187,16 @@ DEFAULT_MAX_N = {BEFORE_SOCP: 1000, BEFORE_RA: 1000}
 def tools() -> tuple[dict[str, Tool], list[str]]:
     """The tools to time (name → runner) and notes on the skipped ones."""
     found: dict[str, Tool] = {
-        "cvxtopp socp": lambda r, p, n: run_ours(r, p, n, "socp", None),
-        "cvxtopp toppra-lp (CLARABEL)": lambda r, p, n: run_ours(r, p, n, "toppra-lp", None),
-        "cvxtopp toppra-lp (exact)": lambda r, p, n: run_ours(r, p, n, "toppra-lp", "exact"),
+        # the default: interpolation scheme, certified between grid points (exchange rounds + dense checks)
+        "cvxtopp socp": lambda r, p, n: run_ours(r, p, n, "socp", None, "interpolation"),
+        "cvxtopp toppra-lp (CLARABEL)": lambda r, p, n: run_ours(r, p, n, "toppra-lp", None, "interpolation"),
+        "cvxtopp toppra-lp (exact)": lambda r, p, n: run_ours(r, p, n, "toppra-lp", "exact", "interpolation"),
+        # the seed's and toppra's scheme, grid-feasible only (plus the dense check that says so)
+        COLLOCATION_SOCP: lambda r, p, n: run_ours(r, p, n, "socp", None, "collocation"),
+        COLLOCATION_EXACT: lambda r, p, n: run_ours(r, p, n, "toppra-lp", "exact", "collocation"),
         # the paths before issue 6, for the "what it bought" ratios (N ≤ 1000 by default: --max-n)
-        BEFORE_SOCP: lambda r, p, n: run_ours(r, p, n, "socp", None, socp_backend="cvxpy"),
-        BEFORE_RA: lambda r, p, n: run_ours(r, p, n, "toppra-lp", None, direct=False),
+        BEFORE_SOCP: lambda r, p, n: run_ours(r, p, n, "socp", None, "collocation", socp_backend="cvxpy"),
+        BEFORE_RA: lambda r, p, n: run_ours(r, p, n, "toppra-lp", None, "collocation", direct=False),
     }
     notes = []
     if _importable("toppra"):
@@ -202,8 +222,8 @@ def measure(grids: list[int], repeats: int, skip: dict[str, int]) -> tuple[dict,
     robot = load_robot()
     path = ct.JointPath.random_waypoints(robot.dof, seed=1)
     found, notes = tools()
-    run_ours(robot, path, 50, "toppra-lp", "exact")  # compile / load the numba kernels
-    run_ours(robot, path, 50, "socp", None)  # ... and the SOCP's row-pruning kernel
+    run_ours(robot, path, 50, "toppra-lp", "exact", "interpolation")  # compile / load the numba kernels
+    run_ours(robot, path, 50, "socp", None, "interpolation")  # ... and the SOCP's row-pruning and RNEA kernels
     cells = []
     for N in grids:
         for name in found:
@@ -228,11 +248,20 @@ def measure(grids: list[int], repeats: int, skip: dict[str, int]) -> tuple[dict,
             seen.setdefault((name, N), set()).add((round(run.duration, 12), run.status))
             if (name, N) not in best or run.seconds < best[(name, N)].seconds:
                 best[(name, N)] = run
-    table: dict[tuple[str, int], tuple[float, float, str, float, float]] = {}
+    table: dict[tuple[str, int], tuple[float, float, str, float, float, int, float, float]] = {}
     for name, N in cells:
         fastest = best.get((name, N))
         if fastest is not None and (name, N) not in failed:
-            table[(name, N)] = (fastest.seconds, fastest.duration, fastest.status, fastest.solve_s, fastest.build_s)
+            table[(name, N)] = (
+                fastest.seconds,
+                fastest.duration,
+                fastest.status,
+                fastest.solve_s,
+                fastest.build_s,
+                fastest.rounds,
+                fastest.check_s,
+                fastest.excess,
+            )
             log.info("%-30s N=%6d  %.4f s  T=%.9f  %s", name, N, fastest.seconds, fastest.duration, fastest.status)
             if len(seen[(name, N)]) > 1:
                 notes.append(f"{name} at N={N}: the runs differ in duration or status: {sorted(seen[(name, N)])}")
@@ -375,8 +404,10 @@ only a smaller KKT helps, which is what the spans give it.
 """
 
 RATIOS = (
-    ("cvxtopp socp", "copp copp2_socp", 0.5),
+    ("cvxtopp socp", "copp copp2_socp", 1.0),
     ("cvxtopp toppra-lp (exact)", "toppra seidel", 1.0),
+    (COLLOCATION_SOCP, "copp copp2_socp", None),
+    (COLLOCATION_EXACT, "toppra seidel", None),
     ("cvxtopp toppra-lp (exact)", "copp topp2_ra", None),
     ("cvxtopp toppra-lp (CLARABEL)", "toppra seidel", None),
     ("cvxtopp socp", BEFORE_SOCP, None),
@@ -447,16 +478,20 @@ def report(table: dict, grids: list[int], repeats: int, notes: list[str], robot:
             else:
                 cells.append("—")
         lines.append(f"| {ours} / {peer} | " + " | ".join(cells) + f" | {'≤ ' + str(target) if target else ''} |")
-    lines += ["", "## Inside cvxtopp's best runs: build and solve time (Result.timings)", ""]
-    lines.append("| tool | N | build [ms] | solve [ms] | solve / N [ms per stage] | per LP [µs] (3 LPs a stage) |")
-    lines.append("|---|---|---|---|---|---|")
+    lines += ["", "## Inside cvxtopp's best runs (Result.timings; rounds: exchange rounds of the certificate)", ""]
+    lines.append(
+        "| tool | N | build [ms] | solve [ms] | dense checks [ms] | rounds | excess between grid points |"
+        " per LP [µs] (3 LPs a stage) |"
+    )
+    lines.append("|---|---|---|---|---|---|---|---|")
     for name in names:
         for n in grids:
             if (name, n) in table and name.startswith(("cvxtopp", "before")):
-                _, _, _, solve_s, build_s = table[(name, n)]
-                per_lp = f"{1e6 * solve_s / (3 * n):.1f}" if "toppra-lp" in name else ""
+                _, _, _, solve_s, build_s, rounds, check_s, excess = table[(name, n)]
+                per_lp = f"{1e6 * solve_s / (3 * n * (rounds + 1)):.1f}" if "toppra-lp" in name else ""
                 lines.append(
-                    f"| {name} | {n} | {1e3 * build_s:.2f} | {1e3 * solve_s:.2f} | {1e3 * solve_s / n:.4f} | {per_lp} |"
+                    f"| {name} | {n} | {1e3 * build_s:.2f} | {1e3 * solve_s:.2f} | {1e3 * check_s:.2f} | {rounds} |"
+                    f" {excess:.2g} | {per_lp} |"
                 )
     lines += ["", "## Durations T [s] of the returned profiles", ""]
     lines.append("| tool | " + " | ".join(f"N = {n}" for n in grids) + " |")

@@ -51,9 +51,10 @@ def test_json_contract_two_link_circle(method: str, capsys, tmp_path: Path) -> N
     assert code == 0
     payload = json.loads(out)
     assert JSON_KEYS <= set(payload)
-    assert payload["method"] == method and payload["grid"] == 200 and payload["scheme"] == "interpolation"
+    assert payload["method"] == method and payload["grid_requested"] == 200 and payload["scheme"] == "interpolation"
+    assert payload["grid"] >= 200  # refined around the switches of s̈: `s` is the grid of the returned profile
     assert payload["feasibility"] == "certified" and payload["continuous_violation"] <= tol.CONTINUOUS_LIMIT
-    assert len(payload["s"]) == len(payload["sd"]) == 201
+    assert len(payload["s"]) == len(payload["sd"]) == payload["grid"] + 1
     assert payload["grid_violation"] <= tol.GRID_VIOLATION
     # the JSON duration is the Python API's duration
     problem = ct.Problem(ct.Robot.two_link(), ct.JointPath.two_link_circle(), 200)

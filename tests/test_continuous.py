@@ -87,10 +87,14 @@ def test_default_solve_is_certified_on_arm6(arm6_path, method: str, solver: str 
     assert result.status == "optimal" and result.feasibility == "certified"
     assert result.continuous_excess <= tol.CONTINUOUS_LIMIT
     assert brute_force_excess(problem, result.profile, 60) <= tol.CONTINUOUS_LIMIT
-    assert metrics.grid_violation(problem, result.profile) <= tol.GRID_VIOLATION
+    assert metrics.grid_violation(result.problem, result.profile) <= tol.GRID_VIOLATION
     if method != "toppra-lp":  # an optimum with more rows is never faster (the greedy pass is not an optimiser)
         plain = ct.solve(problem, method, solver=solver, certify=False, **options)
-        assert result.duration >= plain.duration * (1 - 1e-9)
+        same_grid = ct.solve(problem, method, solver=solver, refine=False, **options)
+        assert same_grid.feasibility == "certified" and same_grid.problem.N == problem.N
+        assert same_grid.duration >= plain.duration * (1 - 1e-9)
+        # the split intervals around the switches buy back time: shorter than certified on the given grid
+        assert result.problem.N > problem.N and result.duration < same_grid.duration
 
 
 @pytest.mark.parametrize("smoother", ["bezier", "improved-bezier"])
@@ -100,7 +104,9 @@ def test_smoothers_keep_the_certificate_on_the_circle(smoother: str) -> None:
     smoothed = ct.smooth(base, smoother)
     assert smoothed.feasibility == "certified" and smoothed.continuous_excess <= tol.CONTINUOUS_LIMIT
     assert brute_force_excess(problem, smoothed.profile, 60) <= tol.CONTINUOUS_LIMIT
-    assert metrics.torque_jump(problem, smoothed.profile) < 0.5 * metrics.torque_jump(problem, base.profile)
+    assert metrics.torque_jump(smoothed.problem, smoothed.profile) < 0.5 * metrics.torque_jump(
+        base.problem, base.profile
+    )
 
 
 def test_collocation_is_marked_grid_only_and_shorter() -> None:

@@ -27,6 +27,7 @@ def solve(
     solver: str | None = None,
     *,
     certify: bool | None = None,
+    refine: bool = True,
     **options: object,
 ) -> Result:
     """Compute the time-optimal time law of ``problem`` with the formulation ``method``.
@@ -43,6 +44,11 @@ def solve(
         Default: True for the ``interpolation`` scheme (the Problem's default), False for ``collocation`` and
         ``midpoint``, whose results are then marked ``feasibility="grid-only"`` when the dense check finds an
         excess between grid points.
+    refine : bool
+        With ``certify``: split the intervals around the switches of s̈ after the first solve
+        (:func:`cvxtopp.certify.refined_grid`), which buys back most of the time the one-s̈-per-interval
+        discretisation costs there; the Result is then on that non-uniform grid (``result.s``,
+        ``result.problem``).
     **options
         Method-specific options (see each formulation's docstring).
 
@@ -63,7 +69,7 @@ def solve(
 
     if certify is None:
         certify = problem.scheme == "interpolation"
-    result = certified_solve(problem, run) if certify else checked(run(problem))
+    result = certified_solve(problem, run, refine=refine) if certify else checked(run(problem))
     violation = grid_violation(result.problem, result.profile)
     if violation > GRID_VIOLATION_LIMIT:
         msg = (

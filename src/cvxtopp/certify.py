@@ -26,7 +26,7 @@ from typing import TypeVar
 
 import numpy as np
 
-from .feasibility import CONTINUOUS_LIMIT, ContinuousCheck, dense_check
+from .feasibility import CONTINUOUS_LIMIT, POINTS_PER_INTERVAL, ContinuousCheck, dense_check
 from .problem import InteriorPoints, Problem
 from .result import Profile, Result, Timings
 
@@ -54,6 +54,11 @@ ADD_LIMIT = 0.1 * CONTINUOUS_LIMIT
 AIM = 0.2 * CONTINUOUS_LIMIT
 #: at most this many spread rows per (interval, channel) and round
 MAX_SPREAD = 7
+#: a grid node where some joint's torque jumps by more than this (a fraction of τmax, the torque_jump measure)
+#: is a switch of s̈; the intervals within REFINE_WIDTH of a switch or of a path end are split in REFINE_FACTOR
+SWITCH_JUMP = 0.25
+REFINE_WIDTH = 2
+REFINE_FACTOR = 4
 
 
 class ContinuityWarning(UserWarning):
@@ -166,11 +171,51 @@ class Exchange:
         )
 
 
+def refined_grid(problem: Problem, profile: Profile) -> np.ndarray | None:
+    """The grid with the intervals around the switches of s̈ split, or None when there is none to split.
+
+    With one s̈ per interval, an interval that holds a switch must keep its rows at both ends with one a_k,
+    and the duration pays for it to first order in Δ (measured: halving Δ everywhere halves T − T*). Splitting
+    the REFINE_WIDTH intervals on either side of each switch (a node where some joint's torque jumps by more
+    than SWITCH_JUMP·τmax) and of the path's ends into REFINE_FACTOR pieces buys most of that back for a few
+    per cent more intervals.
+    """
+    a = profile.a
+    N = a.shape[0]
+    if N < 2:
+        return None
+    jump = (np.abs(problem.nodes.m[1:-1] * np.diff(a)[:, None]) / problem.robot.torque_scale).max(axis=1)
+    nodes = 1 + np.flatnonzero(jump > SWITCH_JUMP)
+    mark = np.zeros(N, dtype=bool)
+    for k in nodes:
+        mark[max(k - REFINE_WIDTH, 0) : k + REFINE_WIDTH] = True
+    mark[:REFINE_WIDTH] = True
+    mark[-REFINE_WIDTH:] = True
+    s = problem.s
+    pieces = np.where(mark, REFINE_FACTOR, 1)
+    steps = np.repeat(np.diff(s) / pieces, pieces)
+    start = np.repeat(s[:-1], pieces)
+    offset = np.arange(pieces.sum()) - np.repeat(np.cumsum(pieces) - pieces, pieces)
+    grid = np.append(start + offset * steps, s[-1])
+    return grid
+
+
+def on_grid(points: InteriorPoints, old: np.ndarray, new: np.ndarray) -> InteriorPoints:
+    """``points`` (on the grid ``old``) placed on the grid ``new`` at the same path coordinates."""
+    if not len(points):
+        return points
+    s = old[points.stage] + points.theta * np.diff(old)[points.stage]
+    k = np.clip(np.searchsorted(new, s, side="right") - 1, 0, new.shape[0] - 2)
+    theta = np.clip((s - new[k]) / np.diff(new)[k], 0.0, 1.0)
+    return InteriorPoints(stage=k, theta=theta, channel=points.channel)
+
+
 def exchange(
     problem: Problem,
     produce: Callable[[Problem], T],
     profile_of: Callable[[T], Profile],
     max_rounds: int = MAX_ROUNDS,
+    refine: bool = False,
 ) -> Exchange:
     """Call ``produce`` on ``problem``, then on it with :func:`exchange_points` added, until certified.
 
@@ -182,21 +227,35 @@ def exchange(
         ``produce(problem)`` → a value whose profile ``profile_of`` gives (a Result, a smoothed profile, …).
     max_rounds : int
         Exchange rounds after the first call.
+    refine : bool
+        After the first call, split the intervals around its switches of s̈ (:func:`refined_grid`); the rows
+        found so far move to the new grid, and the rounds go on there (one more call even when the first
+        profile was certified already).
     """
     current = problem
     history: list[float] = []
     check_s = 0.0
     for rounds in range(max_rounds + 1):
         value = produce(current)
+        profile = profile_of(value)
+        grid = refined_grid(current, profile) if refine and rounds == 0 else None
         t0 = time.perf_counter()
-        check = dense_check(current, profile_of(value))
+        # every round: its local maxima place the next rows; a round that is followed by the refined grid's
+        # only needs them, and takes half the samples
+        check = dense_check(
+            current, profile, points=POINTS_PER_INTERVAL // 2 if grid is not None else POINTS_PER_INTERVAL
+        )
         check_s += time.perf_counter() - t0
         history.append(check.worst)
-        if check.certified or rounds == max_rounds:
+        if (check.certified and grid is None) or rounds == max_rounds:
             break
-        new = exchange_points(check)
-        log.debug("certify round %d: %d new rows (worst excess %.3g)", rounds + 1, len(new), check.worst)
-        current = current.with_interior(current.interior.merged(new))
+        points = current.interior.merged(exchange_points(check)) if not check.certified else current.interior
+        log.debug("certify round %d: %d interior rows (worst excess %.3g)", rounds + 1, len(points), check.worst)
+        if grid is not None:
+            points = on_grid(points, current.s, grid)
+            current = dataclasses.replace(current, grid=grid, interior=points)
+        else:
+            current = current.with_interior(points)
     return Exchange(current, value, check, rounds, tuple(history), check_s)
 
 
@@ -212,7 +271,9 @@ def finish(result: Result, ex: Exchange, what: str) -> Result:
     return dataclasses.replace(out, notes=(*out.notes, note))
 
 
-def certified_solve(problem: Problem, run: Callable[[Problem], Result], max_rounds: int = MAX_ROUNDS) -> Result:
+def certified_solve(
+    problem: Problem, run: Callable[[Problem], Result], max_rounds: int = MAX_ROUNDS, refine: bool = True
+) -> Result:
     """Solve ``problem`` with ``run`` and exchange rounds until the dense check certifies the profile.
 
     Parameters
@@ -223,11 +284,14 @@ def certified_solve(problem: Problem, run: Callable[[Problem], Result], max_roun
         ``run(problem) -> Result`` (a formulation on a problem).
     max_rounds : int
         Exchange rounds after the first solve.
+    refine : bool
+        Split the intervals around the first solve's switches of s̈ (:func:`refined_grid`): the Result is then
+        on that non-uniform grid (``Result.s``, ``Result.problem``).
 
     Returns
     -------
     Result
-        On the last round's problem (the caller's with the added interior rows), ``feasibility``
+        On the last round's problem (the caller's with the added interior rows, on the refined grid), ``feasibility``
         ``"certified"`` when its excess is ≤ CONTINUOUS_LIMIT; otherwise ``"grid-only"``, status
         ``"inaccurate"``, a note and a :class:`ContinuityWarning`. Timings and iterations add up every round.
     """
@@ -237,7 +301,7 @@ def certified_solve(problem: Problem, run: Callable[[Problem], Result], max_roun
         runs.append(run(p))
         return runs[-1]
 
-    ex = exchange(problem, produce, lambda r: r.profile, max_rounds)
+    ex = exchange(problem, produce, lambda r: r.profile, max_rounds, refine=refine)
     result = runs[-1]
     timings = Timings(
         coefficients_s=ex.problem.coefficient_time_s,
@@ -249,7 +313,7 @@ def certified_solve(problem: Problem, run: Callable[[Problem], Result], max_roun
         result,
         timings=timings,
         iterations=sum(r.iterations for r in runs),
-        settings={**dict(result.settings), "certify": True},
+        settings={**dict(result.settings), "certify": True, "refine": refine},
     )
     return finish(result, ex, "profile")
 

@@ -194,11 +194,12 @@ def _solve_command(args: argparse.Namespace) -> int:
 
             result = smooth(result, method=args.smooth)
     traj = result.trajectory(dt=args.dt)
+    solved = result.problem  # the grid of the returned profile (refined around the switches when certified)
     values = {
-        "torque_jump": metrics.torque_jump(problem, result.profile),
-        "torque_rate": metrics.torque_rate(problem, traj),
-        "grid_violation": metrics.grid_violation(result.problem, result.profile),
-        "continuous_violation": metrics.continuous_violation(problem, result.profile),
+        "torque_jump": metrics.torque_jump(solved, result.profile),
+        "torque_rate": metrics.torque_rate(solved, traj),
+        "grid_violation": metrics.grid_violation(solved, result.profile),
+        "continuous_violation": metrics.continuous_violation(solved, result.profile),
     }
     if args.trajectory_csv:
         traj.to_csv(args.trajectory_csv)
@@ -209,7 +210,8 @@ def _solve_command(args: argparse.Namespace) -> int:
             "robot": robot.name,
             "path": path.name,
             "scheme": problem.scheme,
-            "grid": problem.N,
+            "grid": solved.N,
+            "grid_requested": problem.N,
             "solver": result.solver,
             "status": result.status,
             "feasibility": result.feasibility,
@@ -231,7 +233,9 @@ def _solve_command(args: argparse.Namespace) -> int:
     else:
         print(
             f"{result.method}{'' if result.smoother == 'none' else ' + ' + result.smoother} on {robot.name}/"
-            f"{path.name}, N={problem.N} ({problem.scheme}), solver {result.solver}: {result.status}"
+            f"{path.name}, N={solved.N} ({problem.scheme}"
+            + (f", {problem.N} refined around the switches" if solved.N != problem.N else "")
+            + f"), solver {result.solver}: {result.status}"
         )
         print(f"  duration            {result.duration:.6f} s")
         print(f"  torque_jump         {values['torque_jump']:.4g}")

@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .compiled import HAVE_NUMBA, jit
 from .errors import InvalidInputError
 
 if TYPE_CHECKING:
@@ -44,8 +45,8 @@ CONTINUOUS_LIMIT = 1e-6
 POINTS_PER_INTERVAL = 16
 #: samples within this of their limit (relative) are refined to the local maximum
 REFINE_BAND = 1e-3
-#: successive parabolic steps of the refinement
-REFINE_STEPS = 2
+#: successive parabolic steps of the refinement (one RNEA evaluation each)
+REFINE_STEPS = 3
 
 
 @dataclass(frozen=True, eq=False)
@@ -114,26 +115,59 @@ def excess_at(problem: Problem, profile: Profile, stage: np.ndarray, theta: np.n
     b = np.maximum(b_grid[stage] + 2.0 * a * theta * delta, 0.0)
     s = np.clip(s_grid[stage] + theta * delta, s_grid[0], s_grid[-1])
     q, dqs, ddqs = path.q(s), path.dq(s), path.ddq(s)
-    sd = np.sqrt(b)[:, None]
-    dq = dqs * sd
+    dq = dqs * np.sqrt(b)[:, None]
     ddq = dqs * a[:, None] + ddqs * b[:, None]
-    tau = robot.inverse_dynamics(q, dq, ddq) + robot.viscous * dq
-    # Coulomb friction opposes the direction of motion, sign(q̇) = sign(q′) for ṡ ≥ 0 (also at rest, where the
-    # motion starts or ends along q′); where q′_j = 0 the conservative convention takes the worse of ±f_c
-    fc = robot.coulomb
+    tau = robot.inverse_dynamics(q, dq, ddq)
+    acc = np.flatnonzero(np.isfinite(robot.acceleration_limits))
+    vel = np.flatnonzero(np.isfinite(robot.velocity_limits))
+    out = np.empty((s.shape[0], robot.dof + acc.size + vel.size))
+    args = (
+        tau, dq, ddq, dqs, robot.coulomb, robot.viscous, robot.torque_lower, robot.torque_upper, robot.torque_scale,
+        problem.coulomb_convention == "conservative", acc, robot.acceleration_limits[acc], vel,
+        robot.velocity_limits[vel], out,
+    )  # fmt: skip
+    (_channel_excess if HAVE_NUMBA else _channel_excess_numpy)(*args)
+    return out
+
+
+@jit
+def _channel_excess(tau, dq, ddq, dqs, fc, kv, lower, upper, scale, conservative, acc, acc_lim, vel, vel_lim, out):  # noqa: ANN001
+    """:func:`_channel_excess_numpy`, compiled point by point."""
+    P, n = tau.shape
+    for k in range(P):
+        for j in range(n):
+            t = tau[k, j] + kv[j] * dq[k, j]
+            d = 1.0 if dqs[k, j] > 0 else (-1.0 if dqs[k, j] < 0 else 0.0)
+            if d == 0.0 and conservative:
+                up, low = t + fc[j], t - fc[j]
+            else:
+                up = low = t + fc[j] * d
+            out[k, j] = max(up - upper[j], lower[j] - low) / scale[j]
+        for i in range(acc.shape[0]):
+            out[k, n + i] = abs(ddq[k, acc[i]]) / acc_lim[i] - 1.0
+        for i in range(vel.shape[0]):
+            out[k, n + acc.shape[0] + i] = abs(dq[k, vel[i]]) / vel_lim[i] - 1.0
+
+
+def _channel_excess_numpy(
+    tau, dq, ddq, dqs, fc, kv, lower, upper, scale, conservative, acc, acc_lim, vel, vel_lim, out
+):  # noqa: ANN001
+    """Excess of every channel (torque with friction, acceleration, velocity) into ``out`` (P, C).
+
+    Coulomb friction opposes the direction of motion, sign(q̇) = sign(q′) for ṡ ≥ 0 (also at rest, where the
+    motion starts or ends along q′); where q′_j = 0 the conservative convention takes the worse of ±f_c.
+    """
+    tau = tau + kv * dq
     direction = np.sign(dqs)
-    if problem.coulomb_convention == "conservative":
+    if conservative:
         still = direction == 0.0
-        up = tau + np.where(still, fc, fc * direction)
-        low = tau + np.where(still, -fc, fc * direction)
+        up, low = tau + np.where(still, fc, fc * direction), tau + np.where(still, -fc, fc * direction)
     else:
         up = low = tau + fc * direction
-    columns = [np.maximum(up - robot.torque_upper, robot.torque_lower - low) / robot.torque_scale]
-    for values, limits in ((ddq, robot.acceleration_limits), (dq, robot.velocity_limits)):
-        finite = np.flatnonzero(np.isfinite(limits))
-        if finite.size:
-            columns.append(np.abs(values[:, finite]) / limits[finite] - 1.0)
-    return np.hstack(columns)
+    n = tau.shape[1]
+    out[:, :n] = np.maximum(up - upper, lower - low) / scale
+    out[:, n : n + acc.size] = np.abs(ddq[:, acc]) / acc_lim - 1.0
+    out[:, n + acc.size :] = np.abs(dq[:, vel]) / vel_lim - 1.0
 
 
 def dense_check(
@@ -174,32 +208,32 @@ def dense_check(
     if refine:
         k, c = np.nonzero(excess > -REFINE_BAND)
         if k.size:
-            i = best_i[k, c]
-            h = 1.0 / points
-            # bracket [θ_{i−1}, θ_{i+1}] ∩ [0, 1] and the parabola through the three samples
-            lo_i, hi_i = np.maximum(i - 1, 0), np.minimum(i + 1, points)
-            f_lo, f_mid, f_hi = values[k, lo_i, c], values[k, i, c], values[k, hi_i, c]
-            x_lo, x_mid, x_hi = grid[lo_i], grid[i], grid[hi_i]
-            x_best, f_best = x_mid.copy(), f_mid.copy()
-            step = h
+            # successive parabolic interpolation on the triple of samples around the best one (shifted inside
+            # the interval at its ends), one evaluation per step, keeping a triple that brackets the best point
+            mid = np.clip(best_i[k, c], 1, points - 1)
+            xa, xb, xc = grid[mid - 1], grid[mid], grid[mid + 1]
+            fa, fb, fc = values[k, mid - 1, c], values[k, mid, c], values[k, mid + 1, c]
+            x_best, f_best = where[k, c].copy(), excess[k, c].copy()
+            rows = np.arange(k.size)
             for _ in range(REFINE_STEPS):
-                x_new = _parabola_vertex(x_lo, x_mid, x_hi, f_lo, f_mid, f_hi)
-                x_new = np.clip(x_new, np.maximum(x_best - step, 0.0), np.minimum(x_best + step, 1.0))
-                f_new = excess_at(problem, profile, k, x_new)[np.arange(k.size), c]
+                # the triple's middle is its best point (or, at an interval end, its best neighbour)
+                x_new = np.clip(_parabola_vertex(xa, xb, xc, fa, fb, fc), xa, xc)
+                f_new = excess_at(problem, profile, k, x_new)[rows, c]
                 evaluations += k.size
                 better = f_new > f_best
                 x_best, f_best = np.where(better, x_new, x_best), np.where(better, f_new, f_best)
-                # next bracket: around the best point, a quarter as wide
-                step *= 0.25
-                x_lo, x_hi = np.maximum(x_best - step, 0.0), np.minimum(x_best + step, 1.0)
-                x_mid = x_best
-                ev = excess_at(problem, profile, np.concatenate([k, k]), np.concatenate([x_lo, x_hi]))
-                evaluations += 2 * k.size
-                f_lo, f_hi = ev[: k.size][np.arange(k.size), c], ev[k.size :][np.arange(k.size), c]
-                f_mid = f_best
-                for x_side, f_side in ((x_lo, f_lo), (x_hi, f_hi)):
-                    better = f_side > f_best
-                    x_best, f_best = np.where(better, x_side, x_best), np.where(better, f_side, f_best)
+                left = x_new < xb
+                up = f_new > fb
+                # new triple: (a, new, b) | (new, b, c) on the left; (b, new, c) | (a, b, new) on the right
+                xa, fa = (
+                    np.where(left, np.where(up, xa, x_new), np.where(up, xb, xa)),
+                    np.where(left, np.where(up, fa, f_new), np.where(up, fb, fa)),
+                )
+                xc, fc = (
+                    np.where(left, np.where(up, xb, xc), np.where(up, xc, x_new)),
+                    np.where(left, np.where(up, fb, fc), np.where(up, fc, f_new)),
+                )
+                xb, fb = np.where(up, x_new, xb), np.where(up, f_new, fb)
             excess[k, c] = f_best
             where[k, c] = x_best
     # kinks of q″ (the path's breakpoints): a maximum can sit on one, where the parabolic steps cannot find it

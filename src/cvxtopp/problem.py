@@ -62,7 +62,8 @@ class ConstraintRows:
     scale : ndarray, shape (r,)
         The limit each row was divided by (τmax_j or α_j).
     kind : tuple of str, length r
-        ``"torque"``, ``"acceleration"`` or ``"velocity"`` for each row.
+        ``"torque"`` or ``"acceleration"`` for each row; ``"interior"`` for the columns of interior points,
+        which hold rows of any channel (joint −1).
     joint : ndarray of int, shape (r,)
         Joint index of each row.
     """
@@ -415,7 +416,7 @@ class Problem:
         return rows
 
     def _interior_rows(self, nodes: PathCoefficients) -> list[ConstraintRows]:
-        """One block of rows per layer of :attr:`interior` (each (stage, channel) at most once in a layer)."""
+        """The rows of :attr:`interior`: one block, a column per point of the busiest stage."""
         pts = self.interior
         N = self.N
         if pts.stage.min() < 0 or pts.stage.max() >= N:
@@ -429,28 +430,23 @@ class Problem:
         unique_s, inverse = np.unique(s_pt, return_inverse=True)
         coeffs = path_coefficients(self.robot, self.path, unique_s)
         w1 = self.weights[1]
-        # layer of each point: its rank among the points with the same (stage, channel)
+        # column of each point: its rank among the points of its stage (so the block is as narrow as the
+        # busiest stage); a column mixes channels, so its kind is "interior" and its joint −1
         order = np.lexsort((pts.theta, pts.channel, pts.stage))
-        key = pts.stage[order] * len(channels) + pts.channel[order]
-        first = np.r_[True, key[1:] != key[:-1]]
-        run_start = np.maximum.accumulate(np.where(first, np.arange(key.size), 0))
-        layer = np.empty(key.size, dtype=int)
-        layer[order] = np.arange(key.size) - run_start
-        blocks = []
-        for ell in range(int(layer.max()) + 1):
-            sel = np.flatnonzero(layer == ell)
-            used = np.unique(pts.channel[sel])
-            cols = {c: i for i, c in enumerate(used)}
-            st, ch = pts.stage[sel], pts.channel[sel]
-            at = PathCoefficients(*(getattr(coeffs, f)[inverse[sel]] for f in ("s", "q", "dq", "ddq", "m", "c", "g")))
-            E = 2.0 * (pts.theta[sel] - w1) * np.diff(self.s)[st]
-            full = self._point_rows(nodes, at, st, E, velocity=True)  # columns in the order of ``channels``
-            block = _trivial_rows(N, [channels[c] for c in used], full.scale[used])
-            dst = np.asarray([cols[c] for c in ch])
-            for name in ("F", "G", "H", "lo", "hi", "E"):
-                getattr(block, name)[st, dst] = getattr(full, name)[np.arange(sel.size), ch]
-            blocks.append(block)
-        return blocks
+        st_sorted = pts.stage[order]
+        first = np.r_[True, st_sorted[1:] != st_sorted[:-1]]
+        run_start = np.maximum.accumulate(np.where(first, np.arange(st_sorted.size), 0))
+        column = np.empty(st_sorted.size, dtype=int)
+        column[order] = np.arange(st_sorted.size) - run_start
+        width = int(column.max()) + 1
+        at = PathCoefficients(*(getattr(coeffs, f)[inverse] for f in ("s", "q", "dq", "ddq", "m", "c", "g")))
+        E = 2.0 * (pts.theta - w1) * np.diff(self.s)[pts.stage]
+        full = self._point_rows(nodes, at, pts.stage, E, velocity=True)  # columns in the order of ``channels``
+        block = _trivial_rows(N, [("interior", -1)] * width, np.ones(width))
+        every = np.arange(len(pts))
+        for name in ("F", "G", "H", "lo", "hi", "E"):
+            getattr(block, name)[pts.stage, column] = getattr(full, name)[every, pts.channel]
+        return [block]
 
     def _make_b_upper(self, nodes: PathCoefficients) -> np.ndarray:
         vel = self.robot.velocity_limits

@@ -5,9 +5,9 @@ Carpentier et al., "The Pinocchio C++ library", SII 2019), in pinocchio's conven
 spatial motions and forces as (linear, angular), a_0 = −gravity. It covers trees of 1-DoF joints whose
 motion subspace is a rotation about an axis through the joint frame's origin (revolute) or a translation
 (prismatic), and reads only the model's kinematic tree and inertias: an evaluation of τ(q, q̇, q̈) independent
-of the path coefficients m, c, g. With numba it runs compiled (≈ 10× faster than calling pinocchio point by
-point from Python); :func:`inverse_dynamics` falls back to pinocchio's ``rnea`` for other joints or without
-numba.
+of the path coefficients m, c, g. With numba it runs compiled, the points split over the cores (several times
+faster than calling pinocchio point by point from Python); :func:`inverse_dynamics` falls back to pinocchio's
+``rnea`` for other joints or without numba.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from .compiled import HAVE_NUMBA, jit
+from .compiled import HAVE_NUMBA, THREADS, jit, jit_parallel, prange
 
 __all__ = ["TreeModel", "tree_model", "inverse_dynamics"]
 
@@ -113,8 +113,10 @@ def _rnea_points(
     dq: np.ndarray,
     ddq: np.ndarray,
     tau: np.ndarray,
+    k0: int,
+    k1: int,
 ) -> None:
-    P, n = q.shape
+    n = q.shape[1]
     R = np.empty((n, 3, 3))
     p = np.empty((n, 3))
     v = np.empty((n, 3))
@@ -125,7 +127,7 @@ def _rnea_points(
     m = np.empty((n, 3))
     t1, t2, t3, h, hw, x = np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3)
     RJ = np.empty((3, 3))
-    for k in range(P):
+    for k in range(k0, k1):
         for i in range(n):
             u = axis[i]
             if revolute[i]:  # R = R0·exp([u]× q) = R0(c·I + s·[u]× + (1 − c)·u uᵀ), p = p0
@@ -236,6 +238,35 @@ def _rnea_points(
                     m[j, r] += t2[r] + t3[r]
 
 
+@jit_parallel
+def _rnea_chunks(
+    parent: np.ndarray,
+    rotation: np.ndarray,
+    translation: np.ndarray,
+    axis: np.ndarray,
+    revolute: np.ndarray,
+    mass: np.ndarray,
+    lever: np.ndarray,
+    inertia: np.ndarray,
+    gravity: np.ndarray,
+    q: np.ndarray,
+    dq: np.ndarray,
+    ddq: np.ndarray,
+    tau: np.ndarray,
+    chunks: int,
+) -> None:
+    P = q.shape[0]
+    for c in prange(chunks):
+        k0, k1 = c * P // chunks, (c + 1) * P // chunks
+        _rnea_points(
+            parent, rotation, translation, axis, revolute, mass, lever, inertia, gravity, q, dq, ddq, tau, k0, k1
+        )
+
+
+#: points per thread below which the RNEA runs in one thread
+CHUNK_POINTS = 2048
+
+
 def inverse_dynamics(model: pin.Model, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
     """τ = RNEA(q, q̇, q̈) for each row, shape (P, n) for inputs of shape (P, n) [N·m, no friction].
 
@@ -246,9 +277,10 @@ def inverse_dynamics(model: pin.Model, q: np.ndarray, dq: np.ndarray, ddq: np.nd
     tree = _cached_tree(model) if HAVE_NUMBA else None
     out = np.empty_like(q)
     if tree is not None:
-        _rnea_points(
+        chunks = max(1, min(THREADS, q.shape[0] // CHUNK_POINTS))
+        _rnea_chunks(
             tree.parent, tree.rotation, tree.translation, tree.axis, tree.revolute, tree.mass, tree.lever,
-            tree.inertia, tree.gravity, q, dq, ddq, out,
+            tree.inertia, tree.gravity, q, dq, ddq, out, chunks,
         )  # fmt: skip
         return out
     data = model.createData()

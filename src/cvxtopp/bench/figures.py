@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..dynamics import path_coefficients
 from ..trajectory import atomic_write
 
 if TYPE_CHECKING:
@@ -135,8 +136,9 @@ def plot_phase_plane(problem: Problem, curves: Mapping[str, Profile], path: str 
     top_max = max(float(p.sd.max()) for p in curves.values())
     if np.isfinite(cap).any() and float(np.nanmin(cap)) < 1.5 * top_max:
         top.plot(problem.s, np.minimum(cap, 1.5 * top_max), color="0.6", linewidth=0.8, label="velocity cap")
+    grid_s = next(iter(curves.values())).s  # the curves share their grid (a smoother keeps its base's)
     for a, b in regions:
-        top.axvspan(problem.s[a], problem.s[b], color="0.85", alpha=0.5, linewidth=0)
+        top.axvspan(grid_s[a], grid_s[b], color="0.85", alpha=0.5, linewidth=0)
     top.set_xlabel("s [path units]")
     top.set_ylabel("ṡ [path units/s]")
     top.set_title(title or "Phase plane: original and smoothed profiles (seed Fig. 9)")
@@ -147,7 +149,7 @@ def plot_phase_plane(problem: Problem, curves: Mapping[str, Profile], path: str 
             ax.plot(prof.s[a : b + 1], prof.sd[a : b + 1], label=label, **_style(label))
         ax.set_xlabel("s [path units]")
         ax.set_ylabel("ṡ [path units/s]")
-        ax.set_title(f"window s ∈ [{problem.s[a]:.3f}, {problem.s[b]:.3f}]", fontsize=9)
+        ax.set_title(f"window s ∈ [{grid_s[a]:.3f}, {grid_s[b]:.3f}]", fontsize=9)
         if i == 0:
             ax.legend(loc="best", fontsize=8)
     return save_figure(fig, path)
@@ -168,9 +170,15 @@ def plot_sdd(problem: Problem, curves: Mapping[str, Profile], path: str | Path, 
     fig, (ax, jx) = plt.subplots(
         2, 1, figsize=(9.0, 6.4), sharex=True, constrained_layout=True, gridspec_kw={"height_ratios": [1.5, 1.0]}
     )
-    gain = np.abs(problem.nodes.m[1:-1]) / problem.robot.torque_scale
     for label, prof in curves.items():
         _step(ax, prof, label)
+        # m = M q′ at the curve's own nodes (a certified curve may be on a refined grid)
+        m = (
+            problem.nodes.m
+            if prof.s.shape == problem.s.shape and np.array_equal(prof.s, problem.s)
+            else path_coefficients(problem.robot, problem.path, prof.s).m
+        )
+        gain = np.abs(m[1:-1]) / problem.robot.torque_scale
         jump = (gain * np.abs(np.diff(prof.a))[:, None]).max(axis=1)
         jx.semilogy(
             prof.s[1:-1], np.maximum(jump, 1e-6), label=f"{label} (max {jump.max(initial=0):.3f})", **_style(label)

@@ -249,7 +249,7 @@ class _Saved:
         b, a = self.arrays.get(f"{key}::b"), self.arrays.get(f"{key}::a")
         if b is None or a is None:
             return None
-        return Profile(self.s, b, a)
+        return Profile(self.arrays.get(f"{key}::s", self.s), b, a)  # a certified run has its own (refined) grid
 
 
 def _figure_unit(frame: pd.DataFrame, folder: Path) -> tuple[str, int, _Saved] | None:
@@ -286,7 +286,7 @@ def _fig_phase_plane(problem: Problem, saved: _Saved, path: Path, title: str) ->
     if K is None or ra is None:
         return None
     plt = _plt()
-    s = saved.s
+    s = saved.arrays.get("sets::s", saved.s)  # the grid of the sets' run
     mvc = maximum_velocity_curve(problem)
     points = problem.points.s
     fig, ax = plt.subplots(figsize=(8, 4.6))
@@ -305,10 +305,10 @@ def _fig_phase_plane(problem: Problem, saved: _Saved, path: Path, title: str) ->
             s[ok], np.sqrt(np.maximum(L[ok, 1], 0)), color="tab:blue", lw=1.0, label="reachable sets L_k (upper/lower)"
         )
         ax.plot(s[ok], np.sqrt(np.maximum(L[ok, 0], 0)), color="tab:blue", lw=0.8, ls=":")
-    ax.plot(s, ra.sd, color="tab:green", lw=2.0, label=f"toppra-lp optimum, T = {ra.duration:.4f} s")
+    ax.plot(ra.s, ra.sd, color="tab:green", lw=2.0, label=f"toppra-lp optimum, T = {ra.duration:.4f} s")
     socp = saved.profile("socp|none|CLARABEL")
     if socp is not None:
-        ax.plot(s, socp.sd, color="tab:orange", lw=1.2, ls="--", label=f"socp optimum, T = {socp.duration:.4f} s")
+        ax.plot(socp.s, socp.sd, color="tab:orange", lw=1.2, ls="--", label=f"socp optimum, T = {socp.duration:.4f} s")
     top = float(np.nanmax(np.sqrt(mvc[finite]))) if finite.any() else float(ra.sd.max())
     ax.set_ylim(0, 1.08 * max(top, float(ra.sd.max())))
     ax.set_xlim(s[0], s[-1])
@@ -325,11 +325,11 @@ def _fig_sdd(problem: Problem, saved: _Saved, path: Path, title: str) -> str | N
         return None
     plt = _plt()
     fig, ax = plt.subplots(figsize=(8, 3.8))
-    s = saved.s
+    s = ra.s
     ax.step(s[:-1], ra.a, where="post", color="tab:green", lw=1.4, label="toppra-lp optimum")
     socp = saved.profile("socp|none|CLARABEL")
     if socp is not None:
-        ax.step(s[:-1], socp.a, where="post", color="tab:orange", lw=1.0, ls="--", label="socp optimum")
+        ax.step(socp.s[:-1], socp.a, where="post", color="tab:orange", lw=1.0, ls="--", label="socp optimum")
     # mark the largest s̈ jumps of the toppra-lp profile, like the seed's Sp1–Sp3 (at least 5 % of the path apart)
     jumps = np.abs(np.diff(ra.a))
     picked: list[int] = []

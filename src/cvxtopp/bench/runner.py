@@ -486,6 +486,7 @@ def run_unit(
                 row["profile_key"] = f"{_profile_file(scenario, N)}#{task.key}"
                 arrays[f"{task.key}::b"] = result.profile.b
                 arrays[f"{task.key}::a"] = result.profile.a
+                arrays[f"{task.key}::s"] = result.profile.s
         except Exception as exc:  # noqa: BLE001 - a failure is a row, never an abort
             row.update(status=_status_of(exc), error=_one_line(f"{type(exc).__name__}: {exc}"))
             log.debug("run failed: %s %s\n%s", scenario.name, task.key, traceback.format_exc())
@@ -500,6 +501,7 @@ def run_unit(
             arrays["sets::K"] = sets.controllable
             arrays["sets::L"] = sets.reachable
             arrays["sets::b"] = sets.profile.b
+            arrays["sets::s"] = sets.profile.s
         except Exception as exc:  # noqa: BLE001 - figures only
             log.warning("%s N=%d: could not compute the reachable sets for the figure: %s", scenario.name, N, exc)
     if keep and arrays:

@@ -82,7 +82,7 @@ import numpy as np
 
 from ..errors import InvalidInputError
 from ..metrics import velocity_excess
-from ..problem import Problem
+from ..problem import InteriorPoints, Problem
 from ..result import Profile, profile_duration
 from .switches import Switch, SwitchRule, detect_switches
 
@@ -903,6 +903,12 @@ KINK_PASSES = 4
 LOCAL_CCP_ITERATIONS = 8
 
 
+def _window_interior(points: InteriorPoints, lo: int, hi: int) -> InteriorPoints:
+    """The interior points of intervals lo…hi−1, renumbered from 0 (the window's sub-problem keeps them)."""
+    inside = (points.stage >= lo) & (points.stage < hi)
+    return InteriorPoints(stage=points.stage[inside] - lo, theta=points.theta[inside], channel=points.channel[inside])
+
+
 def _local_resolve(
     problem: Problem, b: np.ndarray, i0: int, i2: int, delta: float, allowed: float
 ) -> np.ndarray | None:
@@ -936,6 +942,7 @@ def _local_resolve(
         sd_end=float(sd[hi]),
         sd_max=problem.sd_max,
         coulomb_convention=problem.coulomb_convention,
+        interior=_window_interior(problem.interior, lo, hi),
     )
     model = SocpModel(sub, "CLARABEL", max_jump=delta)
     if model.cvx is None:
