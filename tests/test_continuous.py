@@ -193,3 +193,40 @@ def test_interior_rows_hold_where_they_are_placed() -> None:
         # the row (value + g-shift) reproduces τ_j/τmax_j: some column of point k does
         shifted = value[k] - rows.hi[k] + robot.torque_upper[c] / robot.torque_scale[c]
         assert np.min(np.abs(shifted - norm)) <= 1e-10
+
+
+def test_an_unfinished_certificate_is_never_optimal() -> None:
+    """Without exchange rounds the interpolation profile keeps its O(Δ²) excess: inaccurate, warned, noted."""
+    from cvxtopp.certify import ContinuityWarning, certified_solve
+
+    problem = ct.Problem(ct.Robot.two_link(), ct.JointPath.two_link_circle(), 100)
+    with pytest.warns(ContinuityWarning, match="not certified after 0 exchange rounds"):
+        result = certified_solve(problem, lambda p: ct.solve(p, "socp", certify=False), max_rounds=0, refine=False)
+    assert result.status == "inaccurate" and result.feasibility == "grid-only"
+    assert result.continuous_excess > tol.CONTINUOUS_LIMIT
+
+
+def test_refined_grid_splits_around_switches_and_keeps_the_points() -> None:
+    from cvxtopp.certify import REFINE_FACTOR, on_grid, refined_grid
+
+    problem = ct.Problem(ct.Robot.two_link(), ct.JointPath.two_link_circle(), 200, scheme="collocation")
+    profile = ct.solve(problem, "socp").profile
+    grid = refined_grid(problem, profile)
+    assert grid is not None and grid[0] == problem.s[0] and grid[-1] == problem.s[-1]
+    assert np.all(np.diff(grid) > 0) and np.isin(problem.s, grid).all()  # every old node stays
+    assert problem.N < grid.size - 1 < 1.5 * problem.N
+    assert np.diff(grid).min() == pytest.approx(problem.delta.min() / REFINE_FACTOR)
+    pts = InteriorPoints(stage=[0, 57, 199], theta=[0.3, 0.5, 1.0], channel=[0, 1, 0])
+    moved = on_grid(pts, problem.s, grid)
+    s_old = problem.s[pts.stage] + pts.theta * problem.delta[pts.stage]
+    s_new = grid[moved.stage] + moved.theta * np.diff(grid)[moved.stage]
+    np.testing.assert_allclose(s_new, s_old, rtol=0, atol=1e-12)
+
+
+def test_cli_warns_for_a_grid_only_scheme(capsys) -> None:
+    from cvxtopp import cli
+
+    code = cli.main(["solve", "--robot", "two-link", "--path", "circle", "--grid", "100", "--scheme", "collocation"])
+    captured = capsys.readouterr()
+    assert code == 0 and "grid-only" in captured.out
+    assert captured.err.count("cvxtopp: warning: grid-feasible only") == 1

@@ -456,7 +456,14 @@ def test_tolerance_table_mirrors_tolerances_py() -> None:
 
 def test_errors_table_lists_every_error_class_and_exit_code() -> None:
     text = (DOCS / "errors.md").read_text()
-    for cls in ("CvxtoppError", "InvalidInputError", "InfeasibleError", "SolverError", "InaccurateWarning"):
+    for cls in (
+        "CvxtoppError",
+        "InvalidInputError",
+        "InfeasibleError",
+        "SolverError",
+        "InaccurateWarning",
+        "ContinuityWarning",
+    ):
         assert f"`{cls}`" in text
     for code in range(4):
         assert f"| {code} |" in text

@@ -22,6 +22,7 @@ from dataclasses import replace
 
 from ..certify import checked, exchange, finish
 from ..errors import InfeasibleError, InvalidInputError
+from ..formulations.polish import polish
 from ..metrics import grid_violation
 from ..problem import Problem
 from ..result import Profile, Result
@@ -119,7 +120,14 @@ def _run_bezier(result: Result, name: str, improved: bool, options: dict[str, ob
     before = grid_violation(result.problem, result.profile)
 
     def produce(p: Problem) -> tuple[Profile, list[Window], list[str]]:
-        return smooth_profile(p, result.profile, improved=improved, options=opts)
+        profile, windows, notes = smooth_profile(p, result.profile, improved=improved, options=opts)
+        if grid_violation(p, profile) > 0.0:
+            # windows joined at their ends (or rows added since) may be exceeded by ~1e-6: move b the least that
+            # meets every row exactly, as the formulations do
+            b, _, ok = polish(p, profile.b)
+            if ok:
+                profile = Profile.from_b(p.s, b)
+        return profile, windows, notes
 
     if result.feasibility == "certified":
         # keep the certificate: windows that leave the limits between grid points get rows there and are
