@@ -18,11 +18,14 @@ installed (``pip install 'cvxtopp[peers]'``) are skipped with a note.
 
 What each row times:
 
-* ``cvxtopp socp`` — ``Problem(...)`` (pinocchio coefficients) + ``solve(problem, "socp")``;
+* ``cvxtopp socp`` — ``Problem(...)`` (pinocchio coefficients) + ``solve(problem, "socp")``: the default,
+  certified between grid points (interpolation scheme, exchange rounds, dense checks, the grid refined around
+  the switches); ``(collocation)`` rows: the seed's scheme, grid-feasible only;
 * ``cvxtopp toppra-lp (CLARABEL)`` / ``(exact)`` — the same with ``reachable=False`` (toppra and copp compute
   the controllable sets and the greedy pass only);
 * ``toppra seidel`` — ``JointTorqueConstraint`` (pinocchio RNEA callback) + ``TOPPRA(...,
-  solver_wrapper="seidel").compute_parameterization``;
+  solver_wrapper="seidel").compute_parameterization``; ``(interpolation)``: the same in toppra's Interpolation
+  scheme;
 * ``copp topp2_ra`` / ``copp copp2_socp`` — ``Robot`` + ``set_q`` (our samples) + ``add_torque_limits``
   (pinocchio RNEA callback) + solve. copp's TOPP2 rows hold at both ends of each interval, so its durations
   differ slightly from the collocation tools'.
@@ -111,13 +114,13 @@ def run_ours(
     )
 
 
-def run_toppra(robot: ct.Robot, path: ct.JointPath, N: int) -> Run:
+def run_toppra(robot: ct.Robot, path: ct.JointPath, N: int, scheme: str = "collocation") -> Run:
     import toppra.algorithm as algo
 
     from cvxtopp.bench.toppra_adapter import toppra_path, torque_constraint
 
     t0 = time.perf_counter()
-    torque = torque_constraint(robot)
+    torque = torque_constraint(robot, scheme=scheme)
     grid = np.linspace(path.s_start, path.s_end, N + 1)
     instance = algo.TOPPRA([torque], toppra_path(path), gridpoints=grid, solver_wrapper="seidel")
     _, sd, _ = instance.compute_parameterization(0.0, 0.0)
@@ -201,6 +204,7 @@ def tools() -> tuple[dict[str, Tool], list[str]]:
     notes = []
     if _importable("toppra"):
         found["toppra seidel"] = run_toppra
+        found["toppra seidel (interpolation)"] = lambda r, p, n: run_toppra(r, p, n, "interpolation")
     else:
         notes.append("toppra is not installed (pip install 'cvxtopp[peers]'): skipped")
     if _importable("copp_py"):
@@ -408,6 +412,7 @@ RATIOS = (
     ("cvxtopp toppra-lp (exact)", "toppra seidel", 1.0),
     (COLLOCATION_SOCP, "copp copp2_socp", None),
     (COLLOCATION_EXACT, "toppra seidel", None),
+    ("cvxtopp toppra-lp (exact)", "toppra seidel (interpolation)", None),
     ("cvxtopp toppra-lp (exact)", "copp topp2_ra", None),
     ("cvxtopp toppra-lp (CLARABEL)", "toppra seidel", None),
     ("cvxtopp socp", BEFORE_SOCP, None),

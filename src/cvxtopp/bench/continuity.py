@@ -125,7 +125,8 @@ def _circle(frame: pd.DataFrame) -> pd.DataFrame:
         return ok
     circ = ok[(ok["path"] == "circle") & (ok["limits"] == "torque") & (ok["smoother"] == "none")]
     circ = circ[circ["solver"].isin(["CLARABEL", "external", "exact"])]
-    circ = circ.assign(curve=circ["run"] + " · " + np.where(circ["external"].astype(bool), "peer", circ["scheme"]))
+    kind = np.where(circ["scheme"] == "interpolation", "certified", circ["scheme"])
+    circ = circ.assign(curve=circ["run"] + " · " + np.where(circ["external"].astype(bool), "peer", kind))
     return circ
 
 
