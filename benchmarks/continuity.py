@@ -10,6 +10,8 @@ Three tables, every number measured in this run:
 2. **Against copp-py's copp2_socp** on the same uniform grid (N = 1000): our certified T and excess beside copp's.
 3. **The greedy stall** (arm6 ``random:5``, no velocity limits): toppra-lp against socp at N = 500, 1000, 2000,
    both in the collocation scheme where the plain greedy pass stalled and certified.
+4. **The oracles of the scheme**: the interpolation scheme without exchange rounds against toppra's own
+   Interpolation scheme and copp2_socp on the same grid.
 
 Usage::
 
@@ -134,6 +136,37 @@ def table_copp(quick: bool, N: int) -> list[str]:
     return lines
 
 
+def table_oracles(quick: bool, N: int) -> list[str]:
+    """The interpolation scheme itself (no exchange rounds) against toppra's Interpolation and copp2_socp."""
+    peers = capabilities(True).peers
+    if "toppra-interp" not in peers:
+        return ["_toppra is not installed (`pip install 'cvxtopp[peers]'`)._"]
+    lines = [
+        f"Uniform grid N = {N}, `certify=False`: the rows of every interval at both of its ends, nothing between."
+        " toppra-lp uses the plain greedy pass (`trim=False`, as toppra). Relative differences against toppra's"
+        " Interpolation scheme (seidel).",
+        "",
+        "| case | toppra Interpolation T | toppra-lp [exact] − toppra | toppra-lp [CLARABEL] − toppra |"
+        " socp − toppra | copp2_socp − toppra |",
+        "|---|---|---|---|---|---|",
+    ]
+    worst_ra = 0.0
+    for label, robot, path in cases(quick):
+        problem = ct.Problem(robot, path, N)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            ref = peer_result(problem, "toppra-interp").duration
+            exact = ct.solve(problem, "toppra-lp", solver="exact", certify=False, trim=False, reachable=False)
+            cvx = ct.solve(problem, "toppra-lp", certify=False, trim=False, reachable=False)
+            socp = ct.solve(problem, "socp", certify=False)
+            copp = peer_result(problem, "copp-copp2-socp").duration if "copp-copp2-socp" in peers else np.nan
+        rel = [exact.duration / ref - 1, cvx.duration / ref - 1, socp.duration / ref - 1, copp / ref - 1]
+        worst_ra = max(worst_ra, abs(rel[0]), abs(rel[1]))
+        lines.append(f"| {label} | {ref:.9f} | " + " | ".join(f"{r:+.1e}" for r in rel) + " |")
+    lines[0:0] = [f"**toppra-lp against toppra's Interpolation: worst {worst_ra:.1e} relative.**", ""]
+    return lines
+
+
 def table_stall() -> list[str]:
     robot = ct.Robot.arm6(velocity_limits=np.inf)
     path = ct.JointPath.from_spec("random:5", robot.dof)
@@ -169,8 +202,12 @@ def main() -> None:
     parser.add_argument("--grid", type=int, default=None, help="N of table 1 (default 500, quick 200)")
     parser.add_argument("--brute", type=int, default=40, help="brute-force points per interval")
     parser.add_argument("--out", default=str(REPO / "reports" / "continuity.md"))
+    parser.add_argument("--oracles-only", action="store_true", help="table 4 alone (printed, nothing written)")
     args = parser.parse_args()
     N = args.grid or (200 if args.quick else 500)
+    if args.oracles_only:
+        print("\n".join(table_oracles(args.quick, 1000)))
+        return
     t0 = time.perf_counter()
     text = [
         "# Continuous-time feasibility",
@@ -192,6 +229,10 @@ def main() -> None:
         "## 3. The greedy stall at zero-inertia points",
         "",
         *table_stall(),
+        "",
+        "## 4. The interpolation scheme against toppra and copp-py, N = 1000",
+        "",
+        *table_oracles(args.quick, 1000),
         "",
         f"Run time {time.perf_counter() - t0:.0f} s.",
         "",
