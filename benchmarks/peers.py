@@ -461,9 +461,13 @@ def report(table: dict, grids: list[int], repeats: int, notes: list[str], robot:
         f"load average {', '.join(f'{x:.2f}' for x in os.getloadavg())} at the end).",
         "",
         f"Robot **{robot}** (URDF effort limits, velocity limits off), path `JointPath.random_waypoints(6, seed=1)`,",
-        f"uniform collocation grid, ṡ(0) = ṡ(T) = 0. End to end (dynamics coefficients + build + solve), best of "
-        f"{repeats} runs, every tool in the same process, round-robin (each round runs every tool at every N once). "
-        f"Versions: {_versions()}.",
+        f"uniform grid of N intervals, ṡ(0) = ṡ(T) = 0. End to end (dynamics coefficients + build + solve + the"
+        f" dense checks), best of {repeats} runs, every tool in the same process, round-robin (each round runs every"
+        f" tool at every N once). The `cvxtopp` rows without a scheme are the default: certified between grid"
+        f" points (interpolation, exchange rounds, the grid refined around the switches of s̈, so their T is on that"
+        f" refined grid); `(collocation)` rows: the seed's scheme, grid-feasible only, as the peers' own"
+        f" discretisations (toppra collocation or Interpolation, copp-py rows at both interval ends) are."
+        f" Versions: {_versions()}.",
         "",
         "## End-to-end time [ms] (best of runs)",
         "",

@@ -253,7 +253,7 @@ def exchange(
         log.debug("certify round %d: %d interior rows (worst excess %.3g)", rounds + 1, len(points), check.worst)
         if grid is not None:
             points = on_grid(points, current.s, grid)
-            current = dataclasses.replace(current, grid=grid, interior=points)
+            current = current.refined(grid, points)
         else:
             current = current.with_interior(points)
     return Exchange(current, value, check, rounds, tuple(history), check_s)

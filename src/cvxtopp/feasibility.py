@@ -44,7 +44,7 @@ CONTINUOUS_LIMIT = 1e-6
 #: equally spaced samples per interval (plus the end point) before the local maximisation
 POINTS_PER_INTERVAL = 16
 #: samples within this of their limit (relative) are refined to the local maximum
-REFINE_BAND = 1e-3
+REFINE_BAND = 5e-4
 #: successive parabolic steps of the refinement (one RNEA evaluation each)
 REFINE_STEPS = 3
 

@@ -30,6 +30,7 @@ with sign(0) = 0, evaluated at the constraint point only (toppra's ``fs_coef``).
 from __future__ import annotations
 
 import copy
+import dataclasses
 import time
 from dataclasses import dataclass, field
 
@@ -484,6 +485,40 @@ class Problem:
     def weights(self) -> tuple[float, float]:
         """(w0, w1) with b̂_k = w0·b_k + w1·b_{k+1} for this scheme."""
         return (0.5, 0.5) if self.scheme == "midpoint" else (1.0, 0.0)
+
+    def refined(self, grid: np.ndarray, interior: InteriorPoints) -> Problem:
+        """The same problem on ``grid``, a refinement of this one's (every node kept), with ``interior``.
+
+        The nodes' coefficients are reused and only the new nodes are evaluated; the result equals
+        ``dataclasses.replace(self, grid=grid, interior=interior)``.
+        """
+        t0 = time.perf_counter()
+        grid = np.asarray(grid, dtype=float)
+        at = np.searchsorted(grid, self.s)
+        if self.scheme == "midpoint" or at.max(initial=0) >= grid.size or not np.array_equal(grid[at], self.s):
+            return dataclasses.replace(self, grid=grid, interior=interior)
+        fresh_at = np.setdiff1d(np.arange(grid.size), at)
+        fresh = path_coefficients(self.robot, self.path, grid[fresh_at])
+        merged = {}
+        for name in ("q", "dq", "ddq", "m", "c", "g"):
+            values = np.empty((grid.size, self.robot.dof))
+            values[at] = getattr(self.nodes, name)
+            values[fresh_at] = getattr(fresh, name)
+            merged[name] = values
+        nodes = PathCoefficients(s=grid, **merged)
+        out = copy.copy(self)
+        for name, value in (("grid", grid), ("interior", interior), ("s", grid), ("nodes", nodes)):
+            object.__setattr__(out, name, value)
+        points = PathCoefficients(
+            **{name: getattr(nodes, name)[:-1] for name in ("s", "q", "dq", "ddq", "m", "c", "g")}
+        )
+        if self.sd_max is None:
+            object.__setattr__(out, "sd_cap", SD_CAP_JOINT_SPEED / float(np.abs(nodes.dq).max()))
+        object.__setattr__(out, "points", points)
+        object.__setattr__(out, "rows", out._make_rows(nodes, points))
+        object.__setattr__(out, "b_upper", out._make_b_upper(nodes))
+        object.__setattr__(out, "coefficient_time_s", self.coefficient_time_s + time.perf_counter() - t0)
+        return out
 
     def with_interior(self, interior: InteriorPoints) -> Problem:
         """The same problem with the rows of ``interior`` added (grid nodes' coefficients are reused)."""

@@ -27,7 +27,8 @@ class TreeModel:
     """The arrays of a model's kinematic tree, for :func:`_rnea_points` (n joints).
 
     parent (n,) is −1 for the root's children; rotation (n, 3, 3), translation (n, 3): placement in the parent
-    joint's frame at q = 0; axis (n, 3); revolute (n,); mass (n,); lever (n, 3): centre of mass; inertia
+    joint's frame at q = 0; axis (n, 3); revolute (n,); principal (n,): the coordinate axis i when axis = ±e_i,
+    else −1; mass (n,); lever (n, 3): centre of mass; inertia
     (n, 3, 3): rotational inertia about it; gravity (3,).
     """
 
@@ -36,6 +37,7 @@ class TreeModel:
     translation: np.ndarray
     axis: np.ndarray
     revolute: np.ndarray
+    principal: np.ndarray
     mass: np.ndarray
     lever: np.ndarray
     inertia: np.ndarray
@@ -74,6 +76,9 @@ def tree_model(model: pin.Model) -> TreeModel | None:
     arrays = {k: np.ascontiguousarray(np.asarray(v)) for k, v in out.items()}
     arrays["parent"] = arrays["parent"].astype(np.int64).reshape(n)
     arrays["revolute"] = arrays["revolute"].astype(np.bool_).reshape(n)
+    # the coordinate axis ±e_i a joint turns or slides about, or −1 for a general axis
+    unit = np.abs(arrays["axis"]) == 1.0
+    arrays["principal"] = np.where(unit.sum(axis=1) == 1, np.argmax(unit, axis=1), -1).astype(np.int64)
     return TreeModel(**arrays, gravity=np.asarray(model.gravity.linear, dtype=float).copy())
 
 
@@ -105,6 +110,7 @@ def _rnea_points(
     translation: np.ndarray,
     axis: np.ndarray,
     revolute: np.ndarray,
+    principal: np.ndarray,
     mass: np.ndarray,
     lever: np.ndarray,
     inertia: np.ndarray,
@@ -130,7 +136,16 @@ def _rnea_points(
     for k in range(k0, k1):
         for i in range(n):
             u = axis[i]
-            if revolute[i]:  # R = R0·exp([u]× q) = R0(c·I + s·[u]× + (1 − c)·u uᵀ), p = p0
+            if revolute[i] and principal[i] >= 0:  # about ±e_ax: two columns of R0 turn, the third stays
+                ax = principal[i]
+                cj, ck = (ax + 1) % 3, (ax + 2) % 3
+                c, s = np.cos(q[k, i]), np.sin(q[k, i]) * u[ax]
+                for r in range(3):
+                    p[i, r] = translation[i, r]
+                    R[i, r, ax] = rotation[i, r, ax]
+                    R[i, r, cj] = c * rotation[i, r, cj] + s * rotation[i, r, ck]
+                    R[i, r, ck] = c * rotation[i, r, ck] - s * rotation[i, r, cj]
+            elif revolute[i]:  # R = R0·exp([u]× q) = R0(c·I + s·[u]× + (1 − c)·u uᵀ), p = p0
                 c, s = np.cos(q[k, i]), np.sin(q[k, i])
                 for r in range(3):
                     for col in range(3):
@@ -245,6 +260,7 @@ def _rnea_chunks(
     translation: np.ndarray,
     axis: np.ndarray,
     revolute: np.ndarray,
+    principal: np.ndarray,
     mass: np.ndarray,
     lever: np.ndarray,
     inertia: np.ndarray,
@@ -259,8 +275,9 @@ def _rnea_chunks(
     for c in prange(chunks):
         k0, k1 = c * P // chunks, (c + 1) * P // chunks
         _rnea_points(
-            parent, rotation, translation, axis, revolute, mass, lever, inertia, gravity, q, dq, ddq, tau, k0, k1
-        )
+            parent, rotation, translation, axis, revolute, principal, mass, lever, inertia, gravity, q, dq, ddq, tau,
+            k0, k1,
+        )  # fmt: skip
 
 
 #: points per thread below which the RNEA runs in one thread
@@ -279,8 +296,8 @@ def inverse_dynamics(model: pin.Model, q: np.ndarray, dq: np.ndarray, ddq: np.nd
     if tree is not None:
         chunks = max(1, min(THREADS, q.shape[0] // CHUNK_POINTS))
         _rnea_chunks(
-            tree.parent, tree.rotation, tree.translation, tree.axis, tree.revolute, tree.mass, tree.lever,
-            tree.inertia, tree.gravity, q, dq, ddq, out, chunks,
+            tree.parent, tree.rotation, tree.translation, tree.axis, tree.revolute, tree.principal, tree.mass,
+            tree.lever, tree.inertia, tree.gravity, q, dq, ddq, out, chunks,
         )  # fmt: skip
         return out
     data = model.createData()
