@@ -241,9 +241,11 @@ def exchange(
         grid = refined_grid(current, profile) if refine and rounds == 0 else None
         t0 = time.perf_counter()
         # every round: its local maxima place the next rows; a round that is followed by the refined grid's
-        # only needs them, and takes half the samples
-        check = dense_check(
-            current, profile, points=POINTS_PER_INTERVAL // 2 if grid is not None else POINTS_PER_INTERVAL
+        # only needs them, and takes half the samples and one parabolic step
+        check = (
+            dense_check(current, profile, points=POINTS_PER_INTERVAL // 2, steps=1)
+            if grid is not None
+            else dense_check(current, profile)
         )
         check_s += time.perf_counter() - t0
         history.append(check.worst)

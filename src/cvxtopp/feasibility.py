@@ -171,7 +171,11 @@ def _channel_excess_numpy(
 
 
 def dense_check(
-    problem: Problem, profile: Profile, points: int = POINTS_PER_INTERVAL, refine: bool = True
+    problem: Problem,
+    profile: Profile,
+    points: int = POINTS_PER_INTERVAL,
+    refine: bool = True,
+    steps: int = REFINE_STEPS,
 ) -> ContinuousCheck:
     """Evaluate every limit on every interval of ``profile`` (see the module docstring).
 
@@ -184,6 +188,8 @@ def dense_check(
         Samples per interval (θ = 0, 1/points, …, 1), ≥ 2.
     refine : bool
         Refine the largest sample of every (interval, channel) near its limit to the local maximum.
+    steps : int
+        Successive parabolic steps of that refinement (one RNEA evaluation each).
 
     Returns
     -------
@@ -215,7 +221,7 @@ def dense_check(
             fa, fb, fc = values[k, mid - 1, c], values[k, mid, c], values[k, mid + 1, c]
             x_best, f_best = where[k, c].copy(), excess[k, c].copy()
             rows = np.arange(k.size)
-            for _ in range(REFINE_STEPS):
+            for _ in range(steps):
                 # the triple's middle is its best point (or, at an interval end, its best neighbour)
                 x_new = np.clip(_parabola_vertex(xa, xb, xc, fa, fb, fc), xa, xc)
                 f_new = excess_at(problem, profile, k, x_new)[rows, c]

@@ -281,7 +281,7 @@ def _rnea_chunks(
 
 
 #: points per thread below which the RNEA runs in one thread
-CHUNK_POINTS = 2048
+CHUNK_POINTS = 512
 
 
 def inverse_dynamics(model: pin.Model, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
