@@ -6,18 +6,18 @@ the whole interval" is the intersection of these half-spaces over s, a convex se
 Hettich & Kortanek, "Semi-infinite programming", SIAM Review 1993, §7 on exchange methods).
 
 :func:`certified_solve` solves the problem (``interpolation``: rows at both ends of each interval), runs the
-independent dense check (:func:`cvxtopp.feasibility.dense_check`, RNEA), adds a row at the worst point of every
-(interval, channel) whose excess is above :data:`ADD_LIMIT` (:class:`cvxtopp.problem.InteriorPoints`), and
-solves again, until the check finds no excess above :data:`~cvxtopp.feasibility.CONTINUOUS_LIMIT` or
-:data:`MAX_ROUNDS` rounds have run. Each round's problem contains the previous one's rows, so durations rise
-monotonically towards the optimum of the semi-infinite problem, from below the certified profile's.
+independent dense check (:func:`cvxtopp.feasibility.dense_check`, RNEA), adds rows at the worst point of every
+(interval, channel) whose excess is above :data:`ADD_LIMIT` and spread over it (:func:`exchange_points`,
+:class:`cvxtopp.problem.InteriorPoints`), and solves again, until the check finds no excess above
+:data:`~cvxtopp.feasibility.CONTINUOUS_LIMIT` or :data:`MAX_ROUNDS` rounds have run. After the first solve the
+grid is refined around the switches of s̈ (:func:`refined_grid`). On one grid each round's problem contains
+the previous one's rows, so an optimiser's duration never falls from round to round.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import logging
-import math
 import time
 import warnings
 from collections.abc import Callable
@@ -82,19 +82,20 @@ def checked(result: Result) -> Result:
     check = dense_check(result.problem, result.profile)
     out = _with_check(result, check, 0, check.seconds)
     if not check.certified:
-        k, theta, (kind, joint) = check.where_worst()
         msg = (
             f"{result.method}/{result.solver} ({result.problem.scheme}): grid-feasible only; between grid points"
-            f" the {kind} limit of joint {joint} is exceeded by {check.worst:.3g} (relative) at"
-            f" s={_s_at(result.problem, k, theta):.6g}"
+            f" {_worst(result.problem, check)}"
         )
         log.info(msg)
         out = dataclasses.replace(out, notes=(*out.notes, msg))
     return out
 
 
-def _s_at(problem: Problem, k: int, theta: float) -> float:
-    return float(problem.s[k] + theta * (problem.s[k + 1] - problem.s[k]))
+def _worst(problem: Problem, check: ContinuousCheck) -> str:
+    """ "the <kind> limit of joint j is exceeded by x (relative) at s=…": where ``check`` found its worst excess."""
+    k, theta, (kind, joint) = check.where_worst()
+    s = problem.s[k] + theta * (problem.s[k + 1] - problem.s[k])
+    return f"the {kind} limit of joint {joint} is exceeded by {check.worst:.3g} (relative) at s={s:.6g}"
 
 
 def exchange_points(check: ContinuousCheck) -> InteriorPoints:
@@ -163,10 +164,8 @@ class Exchange:
                 f" excess between grid points {check.worst:.2g} (dense check, {check.points} points per interval"
                 " + local maxima)"
             )
-        k, theta, (kind, joint) = check.where_worst()
         return (
-            f"{what} not certified after {self.rounds} exchange rounds: the {kind} limit of joint {joint} is"
-            f" exceeded by {check.worst:.3g} (relative) at s={_s_at(self.problem, k, theta):.6g}, between grid"
+            f"{what} not certified after {self.rounds} exchange rounds: {_worst(self.problem, check)}, between grid"
             f" points (excess by round: {', '.join(f'{w:.2g}' for w in self.history)})"
         )
 
@@ -318,8 +317,3 @@ def certified_solve(
         settings={**dict(result.settings), "certify": True, "refine": refine},
     )
     return finish(result, ex, "profile")
-
-
-def is_certified(result: Result) -> bool:
-    """True when ``result`` was checked and keeps every limit between grid points to CONTINUOUS_LIMIT."""
-    return result.feasibility == "certified" and math.isfinite(result.continuous_excess)

@@ -199,7 +199,7 @@ def _solve_command(args: argparse.Namespace) -> int:
         "torque_jump": metrics.torque_jump(solved, result.profile),
         "torque_rate": metrics.torque_rate(solved, traj),
         "grid_violation": metrics.grid_violation(solved, result.profile),
-        "continuous_violation": metrics.continuous_violation(solved, result.profile),
+        "continuous_violation": metrics.result_continuous_violation(result),
     }
     if args.trajectory_csv:
         traj.to_csv(args.trajectory_csv)

@@ -9,7 +9,7 @@ i.e. m = M(q)q′ and c = M(q)q″ + C(q, q′)q′ (Verscheure et al. 2009, eq.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -37,6 +37,10 @@ class PathCoefficients:
     m: np.ndarray
     c: np.ndarray
     g: np.ndarray
+
+    def take(self, index: np.ndarray | slice) -> PathCoefficients:
+        """The coefficients at the points ``index`` selects (every field indexed alike)."""
+        return PathCoefficients(*(getattr(self, f.name)[index] for f in fields(self)))
 
     def torque(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Rigid-body torque m·a + c·b + g for a, b of shape (P,), shape (P, n) [N·m] (no friction)."""

@@ -22,6 +22,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .feasibility import dense_check
+
 if TYPE_CHECKING:
     from .problem import Problem
     from .result import Profile, Result
@@ -34,6 +36,7 @@ __all__ = [
     "grid_violation",
     "velocity_excess",
     "continuous_violation",
+    "result_continuous_violation",
     "gap",
     "evaluate",
 ]
@@ -74,9 +77,15 @@ def grid_violation(problem: Problem, profile: Profile) -> float:
 
 def continuous_violation(problem: Problem, profile: Profile) -> float:
     """Max relative limit excess anywhere between (and at) the grid points, by the dense RNEA check."""
-    from .feasibility import dense_check
-
     return dense_check(problem, profile).worst
+
+
+def result_continuous_violation(result: Result) -> float:
+    """:func:`continuous_violation` of ``result``: the excess its own dense check recorded (the same check of
+    the same profile), or the check now when it has none (``feasibility == "unchecked"``, e.g. a peer's)."""
+    if result.feasibility != "unchecked":
+        return float(result.continuous_excess)
+    return continuous_violation(result.problem, result.profile)
 
 
 def gap(duration: float, socp_duration: float) -> float:
@@ -107,5 +116,5 @@ def evaluate(result: Result, dt: float = 1e-3) -> Metrics:
         torque_jump=torque_jump(result.problem, result.profile),
         torque_rate=torque_rate(result.problem, traj),
         grid_violation=grid_violation(result.problem, result.profile),
-        continuous_violation=continuous_violation(result.problem, result.profile),
+        continuous_violation=result_continuous_violation(result),
     )

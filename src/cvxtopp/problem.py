@@ -83,11 +83,6 @@ class ConstraintRows:
         if self.E.shape != self.F.shape:
             object.__setattr__(self, "E", np.zeros_like(self.F))
 
-    @property
-    def shifted(self) -> bool:
-        """True when a √ term is taken at another point than the scheme's (E ≠ 0 where H ≠ 0)."""
-        return bool(np.any((self.E != 0.0) & (self.H != 0.0)))
-
     def sqrt_arg(self, a: np.ndarray, b_hat: np.ndarray, at: slice = slice(None)) -> np.ndarray:
         """b(s) = b̂ + E·a at each row's point, clipped at 0, shape (M, r) for a, b̂ of shape (M,)."""
         a = np.asarray(a)[:, None]
@@ -178,9 +173,9 @@ def _stack_rows(*blocks: ConstraintRows) -> ConstraintRows:
     )
 
 
-def _trivial_rows(N: int, channels: list[tuple[str, int]], scale: np.ndarray) -> ConstraintRows:
-    """Rows −1 ≤ 0 ≤ 1 (always met) for ``channels`` at N points, to be filled where a point needs them."""
-    c = len(channels)
+def _trivial_rows(N: int, c: int) -> ConstraintRows:
+    """c columns of rows −1 ≤ 0 ≤ 1 (always met) at N points, kind ``"interior"``, to be filled where a point
+    needs them."""
     zero = np.zeros((N, c))
     return ConstraintRows(
         F=zero.copy(),
@@ -188,9 +183,9 @@ def _trivial_rows(N: int, channels: list[tuple[str, int]], scale: np.ndarray) ->
         H=zero.copy(),
         lo=-np.ones((N, c)),
         hi=np.ones((N, c)),
-        scale=np.asarray(scale, dtype=float),
-        kind=tuple(k for k, _ in channels),
-        joint=np.asarray([j for _, j in channels], dtype=int),
+        scale=np.ones(c),
+        kind=("interior",) * c,
+        joint=np.full(c, -1, dtype=int),
         E=zero.copy(),
     )
 
@@ -260,17 +255,14 @@ class Problem:
         s = self._make_grid()
         object.__setattr__(self, "s", s)
 
-        nodes = path_coefficients(self.robot, self.path, s)
+        self._derive(path_coefficients(self.robot, self.path, s))
+        object.__setattr__(self, "coefficient_time_s", time.perf_counter() - t0)
+
+    def _derive(self, nodes: PathCoefficients) -> None:
+        """Everything that follows from the grid nodes' coefficients: points, ṡ cap, rows, velocity caps."""
+        s = nodes.s
         if self.scheme != "midpoint":
-            points = PathCoefficients(
-                s=nodes.s[:-1],
-                q=nodes.q[:-1],
-                dq=nodes.dq[:-1],
-                ddq=nodes.ddq[:-1],
-                m=nodes.m[:-1],
-                c=nodes.c[:-1],
-                g=nodes.g[:-1],
-            )
+            points = nodes.take(slice(None, -1))
         else:
             points = path_coefficients(self.robot, self.path, 0.5 * (s[:-1] + s[1:]))
         dq_ref = float(np.abs(nodes.dq).max(initial=0.0))
@@ -292,7 +284,6 @@ class Problem:
                 raise InvalidInputError(
                     name, value, f"exceeds the velocity limit at s={s[idx]:.6g} (ṡ ≤ {np.sqrt(self.b_upper[idx]):.6g})"
                 )
-        object.__setattr__(self, "coefficient_time_s", time.perf_counter() - t0)
 
     # ------------------------------------------------------------------ construction helpers
     def _make_grid(self) -> np.ndarray:
@@ -402,21 +393,13 @@ class Problem:
         stage = np.arange(N)
         rows = self._point_rows(nodes, points, stage, np.zeros(N), velocity=False)
         if self.scheme == "interpolation":
-            ends = PathCoefficients(
-                s=nodes.s[1:],
-                q=nodes.q[1:],
-                dq=nodes.dq[1:],
-                ddq=nodes.ddq[1:],
-                m=nodes.m[1:],
-                c=nodes.c[1:],
-                g=nodes.g[1:],
-            )
+            ends = nodes.take(slice(1, None))
             rows = _stack_rows(rows, self._point_rows(nodes, ends, stage, 2.0 * np.diff(self.s), velocity=False))
         if len(self.interior):
-            rows = _stack_rows(rows, *self._interior_rows(nodes))
+            rows = _stack_rows(rows, self._interior_rows(nodes))
         return rows
 
-    def _interior_rows(self, nodes: PathCoefficients) -> list[ConstraintRows]:
+    def _interior_rows(self, nodes: PathCoefficients) -> ConstraintRows:
         """The rows of :attr:`interior`: one block, a column per point of the busiest stage."""
         pts = self.interior
         N = self.N
@@ -440,14 +423,14 @@ class Problem:
         column = np.empty(st_sorted.size, dtype=int)
         column[order] = np.arange(st_sorted.size) - run_start
         width = int(column.max()) + 1
-        at = PathCoefficients(*(getattr(coeffs, f)[inverse] for f in ("s", "q", "dq", "ddq", "m", "c", "g")))
         E = 2.0 * (pts.theta - w1) * np.diff(self.s)[pts.stage]
-        full = self._point_rows(nodes, at, pts.stage, E, velocity=True)  # columns in the order of ``channels``
-        block = _trivial_rows(N, [("interior", -1)] * width, np.ones(width))
+        # columns in the order of ``channels``
+        full = self._point_rows(nodes, coeffs.take(inverse), pts.stage, E, velocity=True)
+        block = _trivial_rows(N, width)
         every = np.arange(len(pts))
         for name in ("F", "G", "H", "lo", "hi", "E"):
             getattr(block, name)[pts.stage, column] = getattr(full, name)[every, pts.channel]
-        return [block]
+        return block
 
     def _make_b_upper(self, nodes: PathCoefficients) -> np.ndarray:
         vel = self.robot.velocity_limits
@@ -495,7 +478,7 @@ class Problem:
         t0 = time.perf_counter()
         grid = np.asarray(grid, dtype=float)
         at = np.searchsorted(grid, self.s)
-        if self.scheme == "midpoint" or at.max(initial=0) >= grid.size or not np.array_equal(grid[at], self.s):
+        if at.max(initial=0) >= grid.size or not np.array_equal(grid[at], self.s):
             return dataclasses.replace(self, grid=grid, interior=interior)
         fresh_at = np.setdiff1d(np.arange(grid.size), at)
         fresh = path_coefficients(self.robot, self.path, grid[fresh_at])
@@ -505,18 +488,10 @@ class Problem:
             values[at] = getattr(self.nodes, name)
             values[fresh_at] = getattr(fresh, name)
             merged[name] = values
-        nodes = PathCoefficients(s=grid, **merged)
         out = copy.copy(self)
-        for name, value in (("grid", grid), ("interior", interior), ("s", grid), ("nodes", nodes)):
+        for name, value in (("grid", grid), ("interior", interior), ("s", grid)):
             object.__setattr__(out, name, value)
-        points = PathCoefficients(
-            **{name: getattr(nodes, name)[:-1] for name in ("s", "q", "dq", "ddq", "m", "c", "g")}
-        )
-        if self.sd_max is None:
-            object.__setattr__(out, "sd_cap", SD_CAP_JOINT_SPEED / float(np.abs(nodes.dq).max()))
-        object.__setattr__(out, "points", points)
-        object.__setattr__(out, "rows", out._make_rows(nodes, points))
-        object.__setattr__(out, "b_upper", out._make_b_upper(nodes))
+        out._derive(PathCoefficients(s=grid, **merged))
         object.__setattr__(out, "coefficient_time_s", self.coefficient_time_s + time.perf_counter() - t0)
         return out
 

@@ -204,8 +204,10 @@ class Result:
         return len(self.history)
 
     def with_profile(self, profile: Profile, **changes: object) -> Result:
-        """A copy with a new profile (used by smoothers)."""
-        return replace(self, profile=profile, **changes)  # type: ignore[arg-type]
+        """A copy with a new profile (used by smoothers); its dense check is the caller's to record, so the
+        copy is ``unchecked`` unless ``changes`` say otherwise (the old profile's certificate is not its)."""
+        unchecked = {"feasibility": "unchecked", "continuous_excess": float("nan"), "exchange_rounds": 0}
+        return replace(self, profile=profile, **{**unchecked, **changes})  # type: ignore[arg-type]
 
     def trajectory(self, dt: float = 1e-3) -> Trajectory:
         """Time samples of the time law, with τ re-evaluated by pinocchio RNEA (see :mod:`cvxtopp.trajectory`)."""

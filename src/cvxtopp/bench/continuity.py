@@ -16,6 +16,7 @@ import pandas as pd
 
 from ..feasibility import CONTINUOUS_LIMIT
 from .figures import pyplot, save_figure
+from .runner import run_label
 
 __all__ = ["feasibility_table", "feasibility_findings", "excess_figure", "duration_figure", "CERT_SUFFIX"]
 
@@ -26,21 +27,12 @@ FLOOR = 1e-10
 OK = ("optimal", "inaccurate")
 
 
-def _run(row: pd.Series) -> str:
-    text = str(row["method"])
-    if row["smoother"] != "none":
-        text += f" + {row['smoother']}"
-    if row["solver"] not in ("CLARABEL", "external", ""):
-        text += f" [{row['solver']}]"
-    return text + (" (external)" if bool(row["external"]) else "")
-
-
 def _with_reference(frame: pd.DataFrame) -> pd.DataFrame:
     """The solved rows with ``run``, ``base`` (scenario without the suffix) and ``T / T_cert``."""
     ok = frame[frame["status"].isin(OK)].copy()
     if ok.empty:
         return ok
-    ok["run"] = ok.apply(_run, axis=1)
+    ok["run"] = ok.apply(run_label, axis=1)
     ok["base"] = ok["scenario"].astype(str).str.removesuffix(CERT_SUFFIX)
     cert = ok[
         ok["scenario"].astype(str).str.endswith(CERT_SUFFIX)

@@ -35,8 +35,8 @@ import pandas as pd
 
 from ..trajectory import atomic_write_text
 from .continuity import duration_figure, excess_figure, feasibility_findings, feasibility_table
-from .figures import save_figure, smoothing_figures
-from .runner import COLUMNS, RESULTS_CSV, load_rows
+from .figures import pyplot, save_figure, smoothing_figures
+from .runner import COLUMNS, RESULTS_CSV, load_rows, run_label
 from .suites import Scenario, Suite, build_path, build_robot, builtin_suites
 
 if TYPE_CHECKING:
@@ -212,17 +212,6 @@ def _pct(value: float, digits: int = 3) -> str:
     return "–" if not np.isfinite(value) else f"{100.0 * value:+.{digits}f} %"
 
 
-def _label(row: pd.Series) -> str:
-    text = row["method"]
-    if row["smoother"] != "none":
-        text += f" + {row['smoother']}"
-    if row["solver"] not in ("CLARABEL", "external", ""):
-        text += f" [{row['solver']}]"
-    if bool(row["external"]):
-        text += " (external)"
-    return text
-
-
 def _ok(frame: pd.DataFrame) -> pd.DataFrame:
     return frame[frame["status"].isin(OK_STATUSES)]
 
@@ -270,22 +259,12 @@ def _figure_unit(frame: pd.DataFrame, folder: Path) -> tuple[str, int, _Saved] |
 
 
 # ----------------------------------------------------------------------------- figures
-def _plt():  # noqa: ANN202
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    plt.rcParams.update({"font.size": 10, "axes.grid": True, "grid.alpha": 0.3, "legend.fontsize": 9})
-    return plt
-
-
 def _fig_phase_plane(problem: Problem, saved: _Saved, path: Path, title: str) -> str | None:
     K, L = saved.arrays.get("sets::K"), saved.arrays.get("sets::L")
     ra = saved.profile("toppra-lp|none|CLARABEL")
     if K is None or ra is None:
         return None
-    plt = _plt()
+    plt = pyplot()
     s = saved.arrays.get("sets::s", saved.s)  # the grid of the sets' run
     mvc = maximum_velocity_curve(problem)
     points = problem.points.s
@@ -323,7 +302,7 @@ def _fig_sdd(problem: Problem, saved: _Saved, path: Path, title: str) -> str | N
     ra = saved.profile("toppra-lp|none|CLARABEL")
     if ra is None:
         return None
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(8, 3.8))
     s = ra.s
     ax.step(s[:-1], ra.a, where="post", color="tab:green", lw=1.4, label="toppra-lp optimum")
@@ -362,7 +341,7 @@ def _fig_torques(problem: Problem, saved: _Saved, path: Path, title: str, dt: fl
     ra = saved.profile("toppra-lp|none|CLARABEL")
     if ra is None:
         return None
-    plt = _plt()
+    plt = pyplot()
     traj = sample(problem, ra, dt=dt)
     robot = problem.robot
     n = robot.dof
@@ -381,7 +360,7 @@ def _fig_torques(problem: Problem, saved: _Saved, path: Path, title: str, dt: fl
 def _fig_times(repro: pd.DataFrame, path: Path, title: str) -> str | None:
     if repro.empty:
         return None
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 3.8))
     x = np.arange(len(repro))
     width = 0.38
@@ -406,7 +385,7 @@ def _fig_times(repro: pd.DataFrame, path: Path, title: str) -> str | None:
 def _fig_runtime(runtime: pd.DataFrame, slopes: dict[str, float], path: Path, title: str) -> str | None:
     if runtime.empty:
         return None
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7.5, 4.5))
     for i, col in enumerate(runtime.columns):
         series = runtime[col].dropna()
@@ -432,7 +411,7 @@ def _fig_gap(gaps: pd.DataFrame, path: Path, title: str) -> str | None:
     data = gaps.where(gaps > 0)
     if data.dropna(how="all").empty:
         return None
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7.5, 4.2))
     data = data[[c for c in data.columns if not c.startswith("socp [")]]  # solver precision: see the solver table
     markers = ("o", "s", "^", "D", "v", "x", "+")
@@ -462,7 +441,7 @@ def _fig_gap(gaps: pd.DataFrame, path: Path, title: str) -> str | None:
 def _fig_tradeoff(trade: pd.DataFrame, path: Path, title: str) -> str | None:
     if trade.empty:
         return None
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7.5, 4.5))
     styles = {
         "bezier": ("tab:blue", "v"),
@@ -562,7 +541,7 @@ def _runtime_table(frame: pd.DataFrame) -> tuple[pd.DataFrame, dict[str, float],
         return pd.DataFrame(), {}, ""
     scenario = circ["scenario"].iloc[0]
     circ = circ[circ["scenario"] == scenario]
-    circ = circ.assign(label=circ.apply(_label, axis=1))
+    circ = circ.assign(label=circ.apply(run_label, axis=1))
     table = circ.pivot_table(index="N", columns="label", values="total_time_s", aggfunc="first").sort_index()
     slopes = {col: fit_slope(table.index.to_numpy(), table[col].to_numpy()) for col in table.columns}
     return table, slopes, str(scenario)
@@ -573,7 +552,7 @@ def _gap_table(frame: pd.DataFrame, scenario: str) -> pd.DataFrame:
     circ = circ[~((circ["method"] == "socp") & (circ["solver"] == "CLARABEL"))]
     if circ.empty:
         return pd.DataFrame()
-    circ = circ.assign(label=circ.apply(_label, axis=1))
+    circ = circ.assign(label=circ.apply(run_label, axis=1))
     return circ.pivot_table(index="N", columns="label", values="gap", aggfunc="first").sort_index()
 
 
@@ -639,7 +618,7 @@ _MAIN_COLS = [
 
 
 def _main_table(unit: pd.DataFrame) -> pd.DataFrame:
-    t = unit.assign(run=unit.apply(_label, axis=1))
+    t = unit.assign(run=unit.apply(run_label, axis=1))
     t = t[_MAIN_COLS].copy()
     for col in ("duration",):
         t[col] = t[col].map(lambda v: _fmt(v, ".6f"))
@@ -655,7 +634,7 @@ def _summary_table(frame: pd.DataFrame) -> pd.DataFrame:
     """One line per run kind (method + smoother + solver) over every scenario and N."""
     if frame.empty:
         return pd.DataFrame()
-    t = frame.assign(run=frame.apply(_label, axis=1))
+    t = frame.assign(run=frame.apply(run_label, axis=1))
     out = []
     for run, grp in t.groupby("run", sort=False):
         ok = _ok(grp)
@@ -683,7 +662,7 @@ def _failure_table(frame: pd.DataFrame) -> pd.DataFrame:
     bad = frame[~frame["status"].isin(OK_STATUSES)]
     if bad.empty:
         return bad
-    bad = bad.assign(run=bad.apply(_label, axis=1))
+    bad = bad.assign(run=bad.apply(run_label, axis=1))
     return bad[["scenario", "N", "run", "status", "error"]]
 
 
@@ -814,7 +793,8 @@ def _findings(
     if not ok.empty:
         bad = ok[ok["grid_violation"] > 1e-6]
         where = "; ".join(
-            f"{_label(r)} on {r['scenario']} N = {r['N']}: {r['grid_violation']:.2g}" for _, r in bad.head(6).iterrows()
+            f"{run_label(r)} on {r['scenario']} N = {r['N']}: {r['grid_violation']:.2g}"
+            for _, r in bad.head(6).iterrows()
         )
         out.append(f"grid_violation > 1e-6 in {len(bad)} of {len(ok)} solved runs" + (f" ({where})." if where else "."))
     ext = ok[ok["external"]]

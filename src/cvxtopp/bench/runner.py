@@ -60,6 +60,7 @@ __all__ = [
     "plan_unit",
     "run_unit",
     "peer_result",
+    "run_label",
     "run_suite",
     "run_bench",
     "load_rows",
@@ -345,6 +346,16 @@ def _status_of(exc: BaseException) -> str:
     if isinstance(exc, CvxtoppError):
         return "cvxtopp_error"
     return "error"
+
+
+def run_label(row: pd.Series) -> str:
+    """A row's kind of run for tables: method, `` + smoother``, ``[solver]`` unless Clarabel, ``(external)``."""
+    text = str(row["method"])
+    if row["smoother"] != "none":
+        text += f" + {row['smoother']}"
+    if row["solver"] not in ("CLARABEL", "external", ""):
+        text += f" [{row['solver']}]"
+    return text + (" (external)" if bool(row["external"]) else "")
 
 
 def _one_line(text: object) -> str:

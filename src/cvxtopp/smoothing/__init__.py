@@ -121,25 +121,25 @@ def _run_bezier(result: Result, name: str, improved: bool, options: dict[str, ob
 
     def produce(p: Problem) -> tuple[Profile, list[Window], list[str]]:
         profile, windows, notes = smooth_profile(p, result.profile, improved=improved, options=opts)
-        if grid_violation(p, profile) > 0.0:
-            # windows joined at their ends (or rows added since) may be exceeded by ~1e-6: move b the least that
-            # meets every row exactly, as the formulations do
-            b, _, ok = polish(p, profile.b)
-            if ok:
-                profile = Profile.from_b(p.s, b)
+        # windows joined at their ends (or rows added since) may exceed a row by ~1e-6: move b the least that
+        # meets every row exactly, as the formulations do (an exactly feasible profile is returned as it is)
+        b, moved, ok = polish(p, profile.b)
+        if ok and moved > 0.0:
+            profile = Profile.from_b(p.s, b)
         return profile, windows, notes
 
-    if result.feasibility == "certified":
+    certified = result.feasibility == "certified"
+    if certified:
         # keep the certificate: windows that leave the limits between grid points get rows there and are
         # smoothed again (the input profile keeps every limit, so it meets the new rows)
         ex = exchange(result.problem, produce, lambda out: out[0])
-        problem = ex.problem
+        problem, check_s = ex.problem, ex.check_s
         profile, windows, notes = ex.value  # type: ignore[misc]
     else:
-        problem = result.problem
+        problem, check_s = result.problem, 0.0
         profile, windows, notes = produce(problem)
     after = grid_violation(problem, profile)
-    elapsed = time.perf_counter() - t0 - (ex.check_s if result.feasibility == "certified" else 0.0)
+    elapsed = time.perf_counter() - t0 - check_s
     if after > max(opts.violation_tol, before):
         raise InfeasibleError(
             f"{name}: the smoothed profile violates the limits by {after:.3g} (input {before:.3g}); not returned"
@@ -164,9 +164,7 @@ def _run_bezier(result: Result, name: str, improved: bool, options: dict[str, ob
         notes=all_notes,
         settings=settings,
     )
-    if result.feasibility == "certified":
-        return finish(smoothed, ex, name)
-    return checked(smoothed)
+    return finish(smoothed, ex, name) if certified else checked(smoothed)
 
 
 @register_smoother("bezier", "seed §3.3: quadratic Bezier curve in (s, ṡ) at each switch of s̈, checked and repaired")
