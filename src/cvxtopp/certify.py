@@ -59,6 +59,8 @@ MAX_SPREAD = 7
 SWITCH_JUMP = 0.25
 REFINE_WIDTH = 2
 REFINE_FACTOR = 4
+#: samples per interval of the check that only guides the refined grid's rows (not a certificate)
+GUIDE_POINTS = POINTS_PER_INTERVAL // 4
 
 
 class ContinuityWarning(UserWarning):
@@ -242,7 +244,7 @@ def exchange(
         # every round: its local maxima place the next rows; a round that is followed by the refined grid's
         # only needs them, and takes half the samples and one parabolic step
         check = (
-            dense_check(current, profile, points=POINTS_PER_INTERVAL // 2, steps=1)
+            dense_check(current, profile, points=GUIDE_POINTS, steps=1)
             if grid is not None
             else dense_check(current, profile)
         )

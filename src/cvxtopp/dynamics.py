@@ -50,7 +50,7 @@ class PathCoefficients:
 def path_coefficients(robot: Robot, path: JointPath, s: np.ndarray) -> PathCoefficients:
     """Evaluate q, q′, q″ and m, c, g at the points ``s`` (shape (P,)) with three RNEA calls each."""
     s = np.asarray(s, dtype=float).reshape(-1)
-    q, dq, ddq = path.q(s), path.dq(s), path.ddq(s)
+    q, dq, ddq = path.derivatives(s)
     zero = np.zeros_like(q)
     g = robot.inverse_dynamics(q, zero, zero)
     m = robot.inverse_dynamics(q, zero, dq) - g

@@ -114,7 +114,7 @@ def excess_at(problem: Problem, profile: Profile, stage: np.ndarray, theta: np.n
     a = a_grid[stage]
     b = np.maximum(b_grid[stage] + 2.0 * a * theta * delta, 0.0)
     s = np.clip(s_grid[stage] + theta * delta, s_grid[0], s_grid[-1])
-    q, dqs, ddqs = path.q(s), path.dq(s), path.ddq(s)
+    q, dqs, ddqs = path.derivatives(s)
     dq = dqs * np.sqrt(b)[:, None]
     ddq = dqs * a[:, None] + ddqs * b[:, None]
     tau = robot.inverse_dynamics(q, dq, ddq)

@@ -96,11 +96,8 @@ def _cached_tree(model: pin.Model) -> TreeModel | None:
     return hit[1]
 
 
-@jit
-def _cross(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
-    out[0] = a[1] * b[2] - a[2] * b[1]
-    out[1] = a[2] * b[0] - a[0] * b[2]
-    out[2] = a[0] * b[1] - a[1] * b[0]
+#: points evaluated together, lane by lane (the innermost loops run over them, so they vectorise)
+LANES = 32
 
 
 @jit
@@ -122,135 +119,169 @@ def _rnea_points(
     k0: int,
     k1: int,
 ) -> None:
-    n = q.shape[1]
-    R = np.empty((n, 3, 3))
-    p = np.empty((n, 3))
-    v = np.empty((n, 3))
-    w = np.empty((n, 3))
-    a = np.empty((n, 3))
-    al = np.empty((n, 3))
-    f = np.empty((n, 3))
-    m = np.empty((n, 3))
-    t1, t2, t3, h, hw, x = np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3)
-    RJ = np.empty((3, 3))
-    for k in range(k0, k1):
+    """τ of the points k0 ≤ k < k1 into ``tau``, :data:`LANES` points at a time (arrays (joint, xyz, lane))."""
+    n, B = q.shape[1], LANES
+    R = np.empty((n, 3, 3, B))
+    p = np.empty((n, 3, B))
+    v, w, a, al, f, m = (
+        np.empty((n, 3, B)),
+        np.empty((n, 3, B)),
+        np.empty((n, 3, B)),
+        np.empty((n, 3, B)),
+        np.empty((n, 3, B)),
+        np.empty((n, 3, B)),
+    )
+    pw, pv, pal, pa, t1, t3 = (
+        np.empty((3, B)),
+        np.empty((3, B)),
+        np.empty((3, B)),
+        np.empty((3, B)),
+        np.empty((3, B)),
+        np.empty((3, B)),
+    )
+    cs, sn, qd, qdd = np.empty(B), np.empty(B), np.empty(B), np.empty(B)
+    K, U = np.empty((3, 3)), np.empty((3, 3))
+    for start in range(k0, k1, B):
+        L = min(B, k1 - start)
         for i in range(n):
-            u = axis[i]
-            if revolute[i] and principal[i] >= 0:  # about ±e_ax: two columns of R0 turn, the third stays
+            u0, u1, u2 = axis[i, 0], axis[i, 1], axis[i, 2]
+            for e in range(L):
+                qd[e] = dq[start + e, i]
+                qdd[e] = ddq[start + e, i]
+            if revolute[i]:
+                for e in range(L):
+                    cs[e] = np.cos(q[start + e, i])
+                    sn[e] = np.sin(q[start + e, i])
+                for r in range(3):
+                    for e in range(L):
+                        p[i, r, e] = translation[i, r]
                 ax = principal[i]
-                cj, ck = (ax + 1) % 3, (ax + 2) % 3
-                c, s = np.cos(q[k, i]), np.sin(q[k, i]) * u[ax]
-                for r in range(3):
-                    p[i, r] = translation[i, r]
-                    R[i, r, ax] = rotation[i, r, ax]
-                    R[i, r, cj] = c * rotation[i, r, cj] + s * rotation[i, r, ck]
-                    R[i, r, ck] = c * rotation[i, r, ck] - s * rotation[i, r, cj]
-            elif revolute[i]:  # R = R0·exp([u]× q) = R0(c·I + s·[u]× + (1 − c)·u uᵀ), p = p0
-                c, s = np.cos(q[k, i]), np.sin(q[k, i])
-                for r in range(3):
-                    for col in range(3):
-                        RJ[r, col] = (1.0 - c) * u[r] * u[col]
-                    RJ[r, r] += c
-                RJ[0, 1] -= s * u[2]
-                RJ[1, 0] += s * u[2]
-                RJ[0, 2] += s * u[1]
-                RJ[2, 0] -= s * u[1]
-                RJ[1, 2] -= s * u[0]
-                RJ[2, 1] += s * u[0]
-                for r in range(3):
-                    p[i, r] = translation[i, r]
-                    for col in range(3):
-                        R[i, r, col] = (
-                            rotation[i, r, 0] * RJ[0, col]
-                            + rotation[i, r, 1] * RJ[1, col]
-                            + rotation[i, r, 2] * RJ[2, col]
-                        )
+                if ax >= 0:  # about ±e_ax: two columns of R0 turn, the third stays
+                    cj, ck, sign = (ax + 1) % 3, (ax + 2) % 3, axis[i, ax]
+                    for r in range(3):
+                        r0, rj, rk = rotation[i, r, ax], rotation[i, r, cj], rotation[i, r, ck]
+                        for e in range(L):
+                            s = sn[e] * sign
+                            R[i, r, ax, e] = r0
+                            R[i, r, cj, e] = cs[e] * rj + s * rk
+                            R[i, r, ck, e] = cs[e] * rk - s * rj
+                else:  # R = R0·exp([u]× q) = c·R0 + s·R0[u]× + (1 − c)·R0 u uᵀ, p = p0
+                    for r in range(3):
+                        ru = rotation[i, r, 0] * u0 + rotation[i, r, 1] * u1 + rotation[i, r, 2] * u2
+                        K[r, 0] = rotation[i, r, 1] * u2 - rotation[i, r, 2] * u1
+                        K[r, 1] = rotation[i, r, 2] * u0 - rotation[i, r, 0] * u2
+                        K[r, 2] = rotation[i, r, 0] * u1 - rotation[i, r, 1] * u0
+                        U[r, 0], U[r, 1], U[r, 2] = ru * u0, ru * u1, ru * u2
+                    for r in range(3):
+                        for col in range(3):
+                            r0, k_, u_ = rotation[i, r, col], K[r, col], U[r, col]
+                            for e in range(L):
+                                R[i, r, col, e] = cs[e] * r0 + sn[e] * k_ + (1.0 - cs[e]) * u_
             else:  # R = R0, p = p0 + R0·u q
                 for r in range(3):
-                    p[i, r] = translation[i, r]
+                    d = rotation[i, r, 0] * u0 + rotation[i, r, 1] * u1 + rotation[i, r, 2] * u2
+                    for e in range(L):
+                        p[i, r, e] = translation[i, r] + d * q[start + e, i]
                     for col in range(3):
-                        R[i, r, col] = rotation[i, r, col]
-                        p[i, r] += rotation[i, r, col] * u[col] * q[k, i]
+                        for e in range(L):
+                            R[i, r, col, e] = rotation[i, r, col]
+            # the parent's motion (the root's parent is at rest with a = −gravity, pinocchio's convention)
             j = parent[i]
-            # parent motion in this frame: ω' = Rᵀω, v' = Rᵀ(v − p × ω) (and the same for accelerations); the
-            # root's parent is at rest with a = −gravity (pinocchio's convention)
             for r in range(3):
-                h[r] = 0.0 if j < 0 else w[j, r]  # parent ω
-                hw[r] = -gravity[r] if j < 0 else a[j, r]  # parent linear acceleration
-                t2[r] = 0.0 if j < 0 else v[j, r]  # parent linear velocity
-                x[r] = 0.0 if j < 0 else al[j, r]  # parent angular acceleration
-            _cross(p[i], h, t1)
-            _cross(p[i], x, t3)
+                for e in range(L):
+                    if j < 0:
+                        pw[r, e], pv[r, e], pal[r, e], pa[r, e] = 0.0, 0.0, 0.0, -gravity[r]
+                    else:
+                        pw[r, e], pv[r, e], pal[r, e], pa[r, e] = w[j, r, e], v[j, r, e], al[j, r, e], a[j, r, e]
+            # in this frame: ω' = Rᵀω, v' = Rᵀ(v − p × ω), α' = Rᵀα, a' = Rᵀ(a − p × α)
+            for e in range(L):
+                p0, p1, p2 = p[i, 0, e], p[i, 1, e], p[i, 2, e]
+                t1[0, e] = pv[0, e] - (p1 * pw[2, e] - p2 * pw[1, e])
+                t1[1, e] = pv[1, e] - (p2 * pw[0, e] - p0 * pw[2, e])
+                t1[2, e] = pv[2, e] - (p0 * pw[1, e] - p1 * pw[0, e])
+                t3[0, e] = pa[0, e] - (p1 * pal[2, e] - p2 * pal[1, e])
+                t3[1, e] = pa[1, e] - (p2 * pal[0, e] - p0 * pal[2, e])
+                t3[2, e] = pa[2, e] - (p0 * pal[1, e] - p1 * pal[0, e])
             for r in range(3):
-                w[i, r] = 0.0
-                v[i, r] = 0.0
-                al[i, r] = 0.0
-                a[i, r] = 0.0
-                for col in range(3):
-                    w[i, r] += R[i, col, r] * h[col]
-                    v[i, r] += R[i, col, r] * (t2[col] - t1[col])
-                    al[i, r] += R[i, col, r] * x[col]
-                    a[i, r] += R[i, col, r] * (hw[col] - t3[col])
-            for r in range(3):
-                x[r] = u[r] * dq[k, i]  # S q̇ (angular or linear part)
-            if revolute[i]:
-                for r in range(3):
-                    w[i, r] += x[r]
-                    al[i, r] += u[r] * ddq[k, i]
-                _cross(w[i], x, t1)  # v × (0, ω_j) = (v × ω_j, ω × ω_j)
-                _cross(v[i], x, t2)
-                for r in range(3):
-                    al[i, r] += t1[r]
-                    a[i, r] += t2[r]
-            else:
-                for r in range(3):
-                    v[i, r] += x[r]
-                    a[i, r] += u[r] * ddq[k, i]
-                _cross(w[i], x, t1)  # v × (v_j, 0) = (ω × v_j, 0)
-                for r in range(3):
-                    a[i, r] += t1[r]
+                for e in range(L):
+                    R0, R1, R2 = R[i, 0, r, e], R[i, 1, r, e], R[i, 2, r, e]
+                    w[i, r, e] = R0 * pw[0, e] + R1 * pw[1, e] + R2 * pw[2, e]
+                    v[i, r, e] = R0 * t1[0, e] + R1 * t1[1, e] + R2 * t1[2, e]
+                    al[i, r, e] = R0 * pal[0, e] + R1 * pal[1, e] + R2 * pal[2, e]
+                    a[i, r, e] = R0 * t3[0, e] + R1 * t3[1, e] + R2 * t3[2, e]
+            # the joint's own motion S q̇ and S q̈ with the cross terms v × S q̇
+            for e in range(L):
+                x0, x1, x2 = u0 * qd[e], u1 * qd[e], u2 * qd[e]
+                if revolute[i]:
+                    w0, w1, w2 = w[i, 0, e] + x0, w[i, 1, e] + x1, w[i, 2, e] + x2
+                    w[i, 0, e], w[i, 1, e], w[i, 2, e] = w0, w1, w2
+                    v0, v1, v2 = v[i, 0, e], v[i, 1, e], v[i, 2, e]
+                    al[i, 0, e] += u0 * qdd[e] + (w1 * x2 - w2 * x1)
+                    al[i, 1, e] += u1 * qdd[e] + (w2 * x0 - w0 * x2)
+                    al[i, 2, e] += u2 * qdd[e] + (w0 * x1 - w1 * x0)
+                    a[i, 0, e] += v1 * x2 - v2 * x1
+                    a[i, 1, e] += v2 * x0 - v0 * x2
+                    a[i, 2, e] += v0 * x1 - v1 * x0
+                else:
+                    v[i, 0, e] += x0
+                    v[i, 1, e] += x1
+                    v[i, 2, e] += x2
+                    w0, w1, w2 = w[i, 0, e], w[i, 1, e], w[i, 2, e]
+                    a[i, 0, e] += u0 * qdd[e] + (w1 * x2 - w2 * x1)
+                    a[i, 1, e] += u1 * qdd[e] + (w2 * x0 - w0 * x2)
+                    a[i, 2, e] += u2 * qdd[e] + (w0 * x1 - w1 * x0)
             # f = I a + v ×* (I v); I(v, ω) = (M(v − c × ω), I_c ω + c × M(v − c × ω))
-            c3 = lever[i]
-            _cross(c3, w[i], t1)
-            for r in range(3):
-                h[r] = mass[i] * (v[i, r] - t1[r])
-            _cross(c3, h, t2)
-            for r in range(3):
-                hw[r] = t2[r]
-                for col in range(3):
-                    hw[r] += inertia[i, r, col] * w[i, col]
-            _cross(c3, al[i], t1)
-            for r in range(3):
-                f[i, r] = mass[i] * (a[i, r] - t1[r])
-            _cross(c3, f[i], t2)
-            for r in range(3):
-                m[i, r] = t2[r]
-                for col in range(3):
-                    m[i, r] += inertia[i, r, col] * al[i, col]
-            _cross(w[i], h, t1)
-            _cross(w[i], hw, t2)
-            _cross(v[i], h, t3)
-            for r in range(3):
-                f[i, r] += t1[r]
-                m[i, r] += t2[r] + t3[r]
+            c0, c1, c2, M = lever[i, 0], lever[i, 1], lever[i, 2], mass[i]
+            I00, I01, I02 = inertia[i, 0, 0], inertia[i, 0, 1], inertia[i, 0, 2]
+            I10, I11, I12 = inertia[i, 1, 0], inertia[i, 1, 1], inertia[i, 1, 2]
+            I20, I21, I22 = inertia[i, 2, 0], inertia[i, 2, 1], inertia[i, 2, 2]
+            for e in range(L):
+                w0, w1, w2 = w[i, 0, e], w[i, 1, e], w[i, 2, e]
+                v0, v1, v2 = v[i, 0, e], v[i, 1, e], v[i, 2, e]
+                b0, b1, b2 = al[i, 0, e], al[i, 1, e], al[i, 2, e]
+                h0 = M * (v0 - (c1 * w2 - c2 * w1))
+                h1 = M * (v1 - (c2 * w0 - c0 * w2))
+                h2 = M * (v2 - (c0 * w1 - c1 * w0))
+                g0 = (c1 * h2 - c2 * h1) + (I00 * w0 + I01 * w1 + I02 * w2)
+                g1 = (c2 * h0 - c0 * h2) + (I10 * w0 + I11 * w1 + I12 * w2)
+                g2 = (c0 * h1 - c1 * h0) + (I20 * w0 + I21 * w1 + I22 * w2)
+                f0 = M * (a[i, 0, e] - (c1 * b2 - c2 * b1))
+                f1 = M * (a[i, 1, e] - (c2 * b0 - c0 * b2))
+                f2 = M * (a[i, 2, e] - (c0 * b1 - c1 * b0))
+                m0 = (c1 * f2 - c2 * f1) + (I00 * b0 + I01 * b1 + I02 * b2)
+                m1 = (c2 * f0 - c0 * f2) + (I10 * b0 + I11 * b1 + I12 * b2)
+                m2 = (c0 * f1 - c1 * f0) + (I20 * b0 + I21 * b1 + I22 * b2)
+                f[i, 0, e] = f0 + (w1 * h2 - w2 * h1)
+                f[i, 1, e] = f1 + (w2 * h0 - w0 * h2)
+                f[i, 2, e] = f2 + (w0 * h1 - w1 * h0)
+                m[i, 0, e] = m0 + ((w1 * g2 - w2 * g1) + (v1 * h2 - v2 * h1))
+                m[i, 1, e] = m1 + ((w2 * g0 - w0 * g2) + (v2 * h0 - v0 * h2))
+                m[i, 2, e] = m2 + ((w0 * g1 - w1 * g0) + (v0 * h1 - v1 * h0))
+        # backward: τ_i = Sᵀ f_i, and f_parent += X f (f' = R f, n' = R n + p × R f)
         for i in range(n - 1, -1, -1):
-            u = axis[i]
-            acc = 0.0
-            for r in range(3):
-                acc += (m[i, r] if revolute[i] else f[i, r]) * u[r]
-            tau[k, i] = acc
+            u0, u1, u2 = axis[i, 0], axis[i, 1], axis[i, 2]
+            force = m if revolute[i] else f
+            for e in range(L):
+                tau[start + e, i] = force[i, 0, e] * u0 + force[i, 1, e] * u1 + force[i, 2, e] * u2
             j = parent[i]
-            if j >= 0:  # f_parent += X f: f' = R f, n' = R n + p × R f
-                for r in range(3):
-                    t1[r] = 0.0
-                    t2[r] = 0.0
-                    for col in range(3):
-                        t1[r] += R[i, r, col] * f[i, col]
-                        t2[r] += R[i, r, col] * m[i, col]
-                _cross(p[i], t1, t3)
-                for r in range(3):
-                    f[j, r] += t1[r]
-                    m[j, r] += t2[r] + t3[r]
+            if j < 0:
+                continue
+            for e in range(L):
+                fa, fb, fc = f[i, 0, e], f[i, 1, e], f[i, 2, e]
+                ma, mb, mc = m[i, 0, e], m[i, 1, e], m[i, 2, e]
+                F0 = R[i, 0, 0, e] * fa + R[i, 0, 1, e] * fb + R[i, 0, 2, e] * fc
+                F1 = R[i, 1, 0, e] * fa + R[i, 1, 1, e] * fb + R[i, 1, 2, e] * fc
+                F2 = R[i, 2, 0, e] * fa + R[i, 2, 1, e] * fb + R[i, 2, 2, e] * fc
+                N0 = R[i, 0, 0, e] * ma + R[i, 0, 1, e] * mb + R[i, 0, 2, e] * mc
+                N1 = R[i, 1, 0, e] * ma + R[i, 1, 1, e] * mb + R[i, 1, 2, e] * mc
+                N2 = R[i, 2, 0, e] * ma + R[i, 2, 1, e] * mb + R[i, 2, 2, e] * mc
+                p0, p1, p2 = p[i, 0, e], p[i, 1, e], p[i, 2, e]
+                f[j, 0, e] += F0
+                f[j, 1, e] += F1
+                f[j, 2, e] += F2
+                m[j, 0, e] += N0 + (p1 * F2 - p2 * F1)
+                m[j, 1, e] += N1 + (p2 * F0 - p0 * F2)
+                m[j, 2, e] += N2 + (p0 * F1 - p1 * F0)
 
 
 @jit_parallel
