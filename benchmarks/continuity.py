@@ -30,7 +30,8 @@ import numpy as np
 
 import cvxtopp as ct
 from cvxtopp.bench import suites
-from cvxtopp.bench.runner import capabilities, peer_result
+from cvxtopp.bench.peers import peer_result
+from cvxtopp.bench.runner import capabilities
 from cvxtopp.feasibility import brute_force_excess
 from cvxtopp.trajectory import atomic_write_text
 

@@ -94,13 +94,18 @@ def _duration(s: np.ndarray, b: np.ndarray) -> float:
 
 
 def run_ours(
-    robot: ct.Robot, path: ct.JointPath, N: int, method: str, solver: str | None, scheme: str, **options: object
+    robot: ct.Robot,
+    path: ct.JointPath,
+    N: int,
+    method: str,
+    solver: str | None,
+    scheme: str,
+    settings: dict[str, object] | None = None,
 ) -> Run:
     t0 = time.perf_counter()
     problem = ct.Problem(robot, path, N, scheme=scheme)
-    if method == "toppra-lp":
-        options["reachable"] = False
-    result = ct.solve(problem, method, solver=solver, **options)
+    options = {"reachable": False} if method == "toppra-lp" else {}
+    result = ct.solve(problem, method, solver=solver, options=options, settings=settings)
     seconds = time.perf_counter() - t0
     return Run(
         seconds,
@@ -117,7 +122,7 @@ def run_ours(
 def run_toppra(robot: ct.Robot, path: ct.JointPath, N: int, scheme: str = "collocation") -> Run:
     import toppra.algorithm as algo
 
-    from cvxtopp.bench.toppra_adapter import toppra_path, torque_constraint
+    from cvxtopp.bench.peers import toppra_path, torque_constraint
 
     t0 = time.perf_counter()
     torque = torque_constraint(robot, scheme=scheme)
@@ -198,8 +203,8 @@ def tools() -> tuple[dict[str, Tool], list[str]]:
         COLLOCATION_SOCP: lambda r, p, n: run_ours(r, p, n, "socp", None, "collocation"),
         COLLOCATION_EXACT: lambda r, p, n: run_ours(r, p, n, "toppra-lp", "exact", "collocation"),
         # the paths before issue 6, for the "what it bought" ratios (N ≤ 1000 by default: --max-n)
-        BEFORE_SOCP: lambda r, p, n: run_ours(r, p, n, "socp", None, "collocation", socp_backend="cvxpy"),
-        BEFORE_RA: lambda r, p, n: run_ours(r, p, n, "toppra-lp", None, "collocation", direct=False),
+        BEFORE_SOCP: lambda r, p, n: run_ours(r, p, n, "socp", None, "collocation", {"socp_backend": "cvxpy"}),
+        BEFORE_RA: lambda r, p, n: run_ours(r, p, n, "toppra-lp", None, "collocation", {"direct": False}),
     }
     notes = []
     if _importable("toppra"):
@@ -280,132 +285,8 @@ def exponent(table: dict, name: str, n0: int, n1: int) -> float:
 
 
 # ---------------------------------------------------------------------------------------------- report
-#: what each lever bought, measured while building them (not re-measured by this script)
-LEVERS = """
-## What each lever bought (development measurements, not re-run by this script)
-
-Measured on this 2-core machine while other developers were working (CPU time via ``time.process_time``
-where wall time was too noisy), shipped arm6 URDF, ``random_waypoints(6, seed=…)``, N = 1000, collocation.
-
-**SOCP** (``socp``, Clarabel). Before: the CVXPY model, 3002 variables, 19006 rows, 47 iterations, ≈ 0.23 s
-(27 ms CVXPY compile, 165 ms Clarabel). With URDF velocity limits: 9 of 10 seeds "AlmostSolved", 1 "Solved",
-32–200 iterations.
-
-| lever | effect |
-|---|---|
-| assemble Clarabel data directly (no CVXPY), ``DirectClarabelSocp`` | build 27 ms → 3–5 ms |
-| drop rows that provably cannot bind (box around each point's set) | 12000 torque rows → 4000–5800 |
-| scale b by the max. velocity curve; drop the caps it implies | velocity caps: 10/10 "Solved" (was 1/10) |
-| Clarabel ``tol_feas = 1e-7`` (rows normalised; the need is 1e-6) | torque only: 7 "AlmostSolved" → 0 |
-| iterative refinement off (back on in the fallback) | 113 ms → 52 ms CPU |
-| fix e_0 = ṡ_start, e_N = ṡ_end (zero-cone rows) | iterations 24–43 → 15–23; T as the model to 5e-8 |
-| interleave variables and rows by stage (banded KKT; undone later) | 123 → 79 ms (N=1000), 2.9 → 1.27 s (N=10⁴) |
-| scale b by an acceleration-limited estimate (slow robots) | 7-DoF chain, T = 150 s: excess 7.6e-6 → 2e-8 |
-| cascade: fast → refinement → short steps → CVXPY (N ≤ 2e4) | N = 30000: "Solved" at the 2nd step |
-
-After: 10/10 seeds "Solved" with velocity limits (14–16 iterations) and 10/10 torque-only (15–21), durations
-equal to the CVXPY model to ≤ 5e-8 relative, grid_violation 0. ``socp_backend="cvxpy"`` selects the model.
-
-**TOPP-RA stage LPs through CVXPY + Clarabel.** Before: ≈ 1.1 ms per LP (CVXPY's DPP re-solve: parameter
-canonicalisation and ``solve_via_data`` per LP). After: the parameter→data map is read once from the compiled
-problem (52 probes, 50–120 ms, independent of N) and each LP is Clarabel's ``update`` + ``solve`` on that data:
-≈ 50 µs per LP (≈ 35 µs of it inside Clarabel, ~10 iterations with tolerances 1e-10). The forward pass's
-boundary "relax" retry now needs 1e-10 (was up to 1e-7). ``direct=False`` selects the DPP path.
-
-**Exact stage backend** (``--solver exact``): Fourier–Motzkin projection of each 2-variable LP, numba kernels
-for whole passes: all three passes at N = 1000 in ≈ 0.6 ms, so its end-to-end time is the pinocchio
-coefficients (≈ 5 ms). The first call in a process loads the compiled kernels from numba's cache (≈ 0.3–0.6 s;
-the very first compile ≈ 2–3 s); without numba the same code runs as plain Python.
-
-**SOCP scaling to N = 10⁴** (UR5, ``random_waypoints(6, seed=1)``, the path of the table above; Clarabel's
-iteration counts are exact, times are best-of-3 wall or CPU time in one process, load ≈ 1):
-
-| lever | N = 1000 | N = 10⁴ |
-|---|---|---|
-| Clarabel equilibration off (rows and b already scaled) | 17 → 14 iterations | 23 → 20 iterations |
-| relative gap 1e-7 (T within 1e-7·T of the optimum; measured ≤ 3e-8) | 14 → 13 | 20 → 19 |
-| exact pruning over K ∩ L: row sides kept (of 12 per stage) | 5809 → 2578 | 58119 → 26039 |
-| … its iterations, time per iteration | 13 → 13, 1.90 → 1.44 ms | 19 → 17, 35 → 26 ms |
-| … the same with the bounds b ∈ K ∩ L as rows (not used) | 20 iterations | 21 iterations |
-| objective scaled to 10 at b = σ (duals ~10/N) | 13 → 12 | 17 → 16 |
-| static regularisation off (CPU time) | −5 % | −11 % |
-| end to end (peer table, before → after; 3 runs at load ≈ 0.9) | 54.9 → 34–37 ms | 1117 → 478–566 ms |
-| objective scaled to 30 instead of 10 (60 problems: 849 → 820 iterations) | 12 → 12 | 16 → 15 |
-| one nonnegative cone for all limit rows, assembly order (no interleaving) | Clarabel CPU −1.5 to −5 % | −3 to −7 % |
-| end to end, 8 peer runs after these two (the first two not round-robin) | 31.6–35.8 ms | 436–509 ms |
-| solve in spans of ≈ 1000 stages, certified (below); Clarabel iterations | 12 (one span) | 15 → 86 in 7 spans |
-| … end to end (best of 3 in one process; the peer tables) | unchanged | 443 → 333 ms; 322 ms |
-
-The exact pruning solves a relaxation (the rows that only the polygon test over K ∩ L drops are left out,
-and so are the bounds b ∈ K ∩ L, which cost more iterations than the rows they save) and accepts its optimum
-only with a certificate: it lies in K ∩ L and meets the dropped rows (else the full problem is solved; on 76
-test problems it never was). Durations: within 4e-8 of the previous build on 76 problems (UR5, arm6 with and
-without velocity limits, N = 100/1000/300-midpoint, 6 seeds). At N = 30000 with velocity caps (arm6) the first
-attempt takes 35 iterations instead of 25 without equilibration (still "Solved", T within 1.2e-8).
-The exponent (target ≤ 1.15) was 1.147, 1.181, 1.175 in three runs before the cone and objective levers and
-1.109-1.182 (median 1.152) in eight runs after them: Clarabel's time per iteration grows 15-17× for 10× N once the
-KKT system leaves the L2 cache. Solving in spans removes that: 1.005 and 1.000 in two peer runs (322 ms at N =
-10⁴) before the spans' tolerance was tightened to 3e-8; the table above is a later run.
-
-**Spans.** For N ≥ 2000 the direct SOCP is solved as N // 1000 spans. A cut goes near each nominal position (± a
-quarter span) where reachability, not controllability, bounds b (max L_c < max K_c by ≥ 1e-3 relative; there the
-optimum usually rides the acceleration limits, b*_c = max L_c), or on a velocity plateau (max K_c = max L_c =
-b_upper_c) where the limit rows of the two stages keep a margin ≥ 1e-3 of the limits. The spans are solved in
-order: each ends with the cap b_c ≤ max L_c and the next starts with b fixed to the value reached, so the joined
-profile is one feasible profile (polished like the whole solve's), T ≥ T*. Relaxing the start and end rows of each
-span to b_c ≤ max K_c ∩ L_c (which every feasible profile meets) makes each span's problem a relaxation of the
-whole one restricted to its stages; its Clarabel dual stays feasible for that relaxation when the start's
-multiplier is ≥ 0, and the duals' objectives add up to a lower bound D ≤ T* (weak duality, to first order in the
-dual residual, whose term at each span's solution is subtracted). The split is accepted only when |T − D| ≤
-2e-7·T. A span that ends below its cap (the optimum there is not at max L_c, which the discrete problem does not
-guarantee) or starts with a negative multiplier is merged with its neighbour (at most a quarter of the cuts, at
-least 2); more merges, a wider gap, a span not "Solved" or a failed polish solve the whole problem, with the
-spans' time and iterations counted. A reviewer checked the bound numerically on ≈ 80 more arm6 problems (both
-schemes, velocity/acceleration limits, ṡ_start > 0): it never exceeded T*. On 54 problems (UR5, UR5 with velocity
-caps of 1.5 rad/s, arm6 with its URDF velocity limits; both schemes; seeds 1-3; N = 2000, 5000, 10⁴) every one was
-split and certified (gap 1.3e-9 to 8e-8 with the spans' relative gap tolerance of 3e-8; 1 merged a span first),
-durations within 2.8e-8 of the whole solve, and no whole solve was needed; at N = 10⁴ 238-378 ms against 341-555
-ms whole (before the plateau cuts, 14 of the 18 velocity-capped UR5 problems found no cut, and arm6 at N = 10⁴
-found 1-3 of 9). N = 3e4: 20 spans, 1.45 s, gap 3e-8; N = 10⁵: 57 spans, 5.1 s and 0.45 GB peak RSS (whole: 8.2 s,
-1.03 GB), gap 6e-8, T within 4e-8 of the whole solve's. Spans of 300, 500, 700, 1500 stages at N = 10⁴: 310-342 ms
-against 334 ms for 1000 (noise level); 1000 keeps N = 1000 one span.
-
-**Tried and not kept** (same set of problems): Clarabel's ``max_step_fraction`` 0.995/0.999 (0 to +2
-iterations); scaling β, ε or δ (Clarabel's path is invariant to column scaling: identical iteration counts);
-scaling the limit rows or the cones by 0.1-3 (+2 to +20 iterations over 12 problems); σ from TOPP-RA's
-greedy profile instead of the maximum velocity curve (+1 iteration at N = 10⁴ on 4 of 6 paths); other input
-orders (reversed, blocked: within 3 %, since Clarabel orders the KKT itself); ``direct_solve_method="faer"``
-with 1 or 2 threads (+10 to +25 % at N = 10⁴); passing the matrices as Python lists (no faster). An
-active-set relaxation (keep only the rows near-active at TOPP-RA's profile, certify the optimum, fall back)
-would save 11 % at N = 1000 and 19 % at N = 10⁴ if its guess were right (measured with the rows active at the
-true optimum), but the optimum of the relaxation left the dropped rows on 12-32 of 48 problems (keeping the
-rows that can bind within 2-30 % of the greedy profile), and each such miss costs a second solve. Replacing
-ε_k ≤ √b_k by its tangent at TOPP-RA's profile (a relaxation, ε eliminated, KKT ≈ 7.6 instead of 11.6 rows a
-stage, certified by the bracket T_tangent ≤ T* ≤ T) would leave a bracket of 2e-10 to 1.3e-3 of T on 16
-problems (TOPP-RA's profile is up to 43× off b* at greedy traps), so it needs 2-3 solves. Stopping Clarabel
-at a gap of 1e-4 and finishing by an active-set Newton step (crossover) fails to identify the active rows at
-N = 10⁴ (s/z of active and inactive rows overlap; 570-1480 of 9995 active rows missed).
-
-**TOPP-RA through Clarabel, tried and not kept.** In the forward pass, where x_k is the top of K_k and that
-top is a vertex, the step's only admissible u is the one the max-x LP of the backward pass found; taking it
-instead of solving the degenerate lp1 cut the solve time at N = 10⁴ from 2.57 to 1.10 s (24 iterations a
-stage at every N, no widened rows), but at greedy traps (ṡ ≈ 0 at interior points) the durations then moved by
-up to 1e-6 between equivalent problems (s in other units), 5× more than now.
-
-**Left as it is.** ``dynamics.py``: three RNEA calls per point (≈ 5 µs a point) are the floor for the exact
-backend; pinocchio has no batched RNEA in Python, so there is nothing to vectorise. SOCP time per Clarabel
-iteration still grows faster than N between 1000 and 10000 (1.24 → 19.1 ms, 15×) and iterations grow
-12 → 16 (15 now). At the optimum exactly one limit row is active per stage (995 of 1000, 9995 of 10⁴
-stages) and complementarity is strict, so the extra iterations are not degeneracy of the data. This is
-Clarabel on this machine, not the formulation: a synthetic banded LP with the same KKT size (13k → 131k)
-takes 1.26 → 23.8 ms per iteration (19×), 16 → 20 iterations, 5 → 81 ms setup. No fill-in:
-QDLDL's factor has 3.7 entries per KKT row at both sizes (measured before the exact pruning). Streaming
-vector operations cost the same per element at both sizes (0.45 ns), but random gathers double
-(1.8 → 3.6 ns) once the arrays leave the 2 MiB L2 cache, and the AMD-ordered factorisation, solves and KKT
-updates are such gathers (a profile at N = 10⁴ spreads the time evenly over Clarabel's factorisation,
-solves, cone updates and residuals: it is memory-bound everywhere). Clarabel offers no ordering option;
-only a smaller KKT helps, which is what the spans give it.
-"""
+#: the development history of the levers (what each bought, what was tried and not kept); not re-run here
+PERFORMANCE_NOTES = REPO / "docs" / "performance-notes.md"
 
 RATIOS = (
     ("cvxtopp socp", "copp copp2_socp", 1.0),
@@ -516,7 +397,12 @@ def report(table: dict, grids: list[int], repeats: int, notes: list[str], robot:
     ]
     if notes:
         lines += ["", "## Notes", ""] + [f"- {n}" for n in notes]
-    lines += ["", LEVERS.strip()]
+    notes_link = Path(os.path.relpath(PERFORMANCE_NOTES, out_dir.resolve())).as_posix()
+    lines += [
+        "",
+        "What each performance lever bought when it was built, and what was tried and not kept (development"
+        f" measurements, not re-run by this script): [docs/performance-notes.md]({notes_link}).",
+    ]
     out_dir.mkdir(parents=True, exist_ok=True)
     figure(table, grids, out_dir / "performance.png", robot)
     target = out_dir / "performance.md"

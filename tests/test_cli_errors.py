@@ -196,7 +196,8 @@ def test_inaccurate_exits_3_unless_accepted_and_json_keeps_the_raw_status(capsys
     real = cvxtopp.api.solve
 
     def strict(problem, method="socp", solver=None, **options):
-        return real(problem, method, solver, tol_feas=1e-16, tol_gap_abs=1e-16, tol_gap_rel=1e-16, max_iter=60)
+        hard = {"tol_feas": 1e-16, "tol_gap_abs": 1e-16, "tol_gap_rel": 1e-16, "max_iter": 60}
+        return real(problem, method, solver, settings={"solver_options": hard})
 
     monkeypatch.setattr(cvxtopp.api, "solve", strict)
     code, out, err = run(["solve", *GRID, "--json"], capsys)

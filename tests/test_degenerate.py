@@ -31,7 +31,7 @@ def solve(problem: ct.Problem, method: str) -> ct.Result:
 
 
 def has_exact_stage_solver() -> bool:
-    from cvxtopp.formulations.toppra_lp import STAGE_SOLVERS
+    from cvxtopp.formulations.toppra_stages import STAGE_SOLVERS
 
     return "exact" in STAGE_SOLVERS
 
@@ -70,7 +70,7 @@ def explicit_path(fn, s_end: float = 1.0, name: str = "explicit") -> ct.JointPat
 def toppra_reference(robot: ct.Robot, path: ct.JointPath, grid: np.ndarray) -> float:
     """toppra 0.6 (seidel, collocation, torque limits only) on the same grid, as an independent oracle."""
     toppra = pytest.importorskip("toppra")
-    from cvxtopp.bench.toppra_adapter import seidel_duration, torque_constraint
+    from cvxtopp.bench.peers import seidel_duration, torque_constraint
 
     toppra.setup_logging("WARNING")
     return seidel_duration([torque_constraint(robot)], path, grid)

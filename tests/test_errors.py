@@ -409,7 +409,7 @@ def test_end_too_fast_is_located_at_the_end(slow_arm: ct.Robot, circle: ct.Joint
 # ---------------------------------------------------------------------------------------------- statuses
 def test_failed_status_raises_solver_error_with_raw_status(small_problem: ct.Problem) -> None:
     with pytest.raises(ct.SolverError) as info:
-        ct.solve(small_problem, "socp", max_iter=2)
+        ct.solve(small_problem, "socp", settings={"solver_options": {"max_iter": 2}})
     err = info.value
     assert (err.method, err.solver, err.status, err.stage) == ("socp", "CLARABEL", "MaxIterations", -1)
     assert "MaxIterations" in str(err)
@@ -417,7 +417,7 @@ def test_failed_status_raises_solver_error_with_raw_status(small_problem: ct.Pro
 
 def test_failed_stage_status_carries_the_stage(small_problem: ct.Problem) -> None:
     with pytest.raises(ct.SolverError) as info:
-        ct.solve(small_problem, "toppra-lp", max_iter=2)
+        ct.solve(small_problem, "toppra-lp", settings={"solver_options": {"max_iter": 2}})
     err = info.value
     assert err.method == "toppra-lp" and err.status == "MaxIterations"
     assert 0 <= err.stage < small_problem.N
@@ -428,7 +428,8 @@ def test_almost_solved_is_inaccurate_with_warning(small_problem: ct.Problem) -> 
     """Tolerances no solver can meet: Clarabel ends "AlmostSolved" → status "inaccurate" and a warning."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        result = ct.solve(small_problem, "socp", tol_feas=1e-16, tol_gap_abs=1e-16, tol_gap_rel=1e-16, max_iter=60)
+        hard = {"tol_feas": 1e-16, "tol_gap_abs": 1e-16, "tol_gap_rel": 1e-16, "max_iter": 60}
+        result = ct.solve(small_problem, "socp", settings={"solver_options": hard})
     assert result.status == "inaccurate"
     assert result.solver_status == "AlmostSolved"
     assert any(issubclass(w.category, InaccurateWarning) for w in caught)

@@ -148,7 +148,7 @@ def test_other_conic_solver_gives_same_optimum(two_link, circle) -> None:
 # ----------------------------------------------------------------------------- toppra oracle
 def toppra_duration(robot: ct.Robot, path: ct.JointPath, n: int, scheme: str = "collocation") -> float:
     ta = pytest.importorskip("toppra")
-    from cvxtopp.bench.toppra_adapter import seidel_duration, torque_constraint
+    from cvxtopp.bench.peers import seidel_duration, torque_constraint
 
     ta.setup_logging("WARNING")
     grid = np.linspace(path.s_start, path.s_end, n + 1)

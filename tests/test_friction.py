@@ -64,7 +64,7 @@ def recheck_torques(problem: ct.Problem, s: np.ndarray, sd: np.ndarray) -> float
 
 def toppra_duration(problem: ct.Problem, constraints: list, sd_start: float = 0.0, sd_end: float = 0.0) -> float:
     """toppra (seidel) on our grid; T by the same formula Σ 2Δ/(√b_k + √b_{k+1}) on toppra's ṡ."""
-    from cvxtopp.bench.toppra_adapter import seidel_duration
+    from cvxtopp.bench.peers import seidel_duration
 
     return seidel_duration(constraints, problem.path, problem.s, sd_start, sd_end)
 
@@ -175,7 +175,7 @@ def test_friction_iterations_converge_monotonically(two_link_cases, arm6_cases) 
         for method, result in results.items():
             history = np.asarray(result.history)
             assert 2 <= history.size <= CCP_CAP, (name, method)
-            assert not any("hit the cap" in note for note in result.notes), (name, method, result.notes)
+            assert result.friction_stop in ("converged", "rose"), (name, method, result.notes)
             # SOCP: T never rises beyond the solver's accuracy (each iterate is feasible for the next
             # tangents). TOPP-RA: the same up to the last pass, which may stop the passes by rising a little,
             # because the greedy pass is not an optimiser. The returned iterate is the best one.
@@ -192,7 +192,7 @@ def test_friction_iterations_converge_monotonically(two_link_cases, arm6_cases) 
 
 def test_coulomb_toppra_convention_matches_toppra(two_link, circle) -> None:
     pytest.importorskip("toppra")
-    from cvxtopp.bench.toppra_adapter import torque_constraint
+    from cvxtopp.bench.peers import torque_constraint
 
     robot = two_link.with_limits(coulomb=FC)
     problem = ct.Problem(robot, circle, N_TWO_LINK, coulomb_convention="toppra", scheme="collocation")
@@ -281,8 +281,8 @@ def test_heavy_viscous_friction_first_tangents_are_lowered(two_link, circle, two
     )
     results = {m: solve(problem, m) for m in METHODS}
     for method, result in results.items():
-        assert any("÷4" in note for note in result.notes), (method, result.notes)
-        assert not any("hit the cap" in note for note in result.notes), (method, result.notes)
+        assert result.friction_lowered >= 1, (method, result.notes)
+        assert result.friction_stop in ("converged", "rose"), (method, result.notes)
         assert recheck_torques(problem, result.s, result.sd) <= tol.FRICTION_RECHECK_REL
     assert results["socp"].duration <= results["toppra-lp"].duration * (1 + tol.SOCP_LE_RA_REL)
     # heavier friction is slower than the issue's case
@@ -291,10 +291,10 @@ def test_heavy_viscous_friction_first_tangents_are_lowered(two_link, circle, two
 
 def test_socp_friction_iterations_count_every_solve(monkeypatch, two_link, circle) -> None:
     """Result.iterations and solve_s add up every solve, the failed first tangents (÷4 retries) included."""
-    from cvxtopp.formulations import base, socp
+    from cvxtopp.formulations import base, socp_direct
 
     outcomes = []
-    for cls in (base.CvxpySolve, socp.DirectClarabelSocp):
+    for cls in (base.CvxpySolve, socp_direct.DirectClarabelSocp):
         original = cls.solve
 
         def recording(self, _original=original):  # noqa: ANN001, ANN202
@@ -307,7 +307,7 @@ def test_socp_friction_iterations_count_every_solve(monkeypatch, two_link, circl
         two_link.with_limits(coulomb=FC, viscous=(10.0, 5.0)), circle, N_TWO_LINK, scheme="collocation"
     )
     result = ct.solve(problem, "socp")
-    assert any("÷4" in note for note in result.notes)
+    assert result.friction_lowered >= 1
     assert any(not out.ok for out in outcomes)  # the case has failed solves
     assert result.iterations == sum(out.iterations for out in outcomes)
     assert result.timings.solve_s == pytest.approx(sum(out.seconds for out in outcomes), rel=1e-9)
@@ -316,7 +316,7 @@ def test_socp_friction_iterations_count_every_solve(monkeypatch, two_link, circl
 def test_friction_passes_agree_across_stage_backends(two_link_cases) -> None:
     """The friction passes depend only on the stage-solver interface: the ``exact`` backend, when it is
     registered, gives the same profile as CVXPY/Clarabel."""
-    from cvxtopp.formulations.toppra_lp import STAGE_SOLVERS
+    from cvxtopp.formulations.toppra_stages import STAGE_SOLVERS
 
     if "exact" not in STAGE_SOLVERS:
         pytest.skip("no 'exact' stage backend registered")
@@ -333,7 +333,7 @@ def test_socp_keeps_the_best_iterate_when_a_later_solve_fails(two_link, circle, 
 
     problem = ct.Problem(two_link.with_limits(coulomb=FC, viscous=KV), circle, 40, scheme="collocation")
     calls = {"n": 0}
-    original = socp_module.SocpModel._solve_once
+    original = socp_module.SocpModel.solve_once
 
     def flaky(self, method):  # noqa: ANN001, ANN202
         if self.alpha is not None:  # the tangent model (not the Coulomb-only start)
@@ -342,10 +342,10 @@ def test_socp_keeps_the_best_iterate_when_a_later_solve_fails(two_link, circle, 
                 raise SolverError(method, self.solver, "NumericalError", detail="injected by the test")
         return original(self, method)
 
-    monkeypatch.setattr(socp_module.SocpModel, "_solve_once", flaky)
+    monkeypatch.setattr(socp_module.SocpModel, "solve_once", flaky)
     result = ct.solve(problem, "socp")
     assert result.status == "inaccurate"
     assert result.friction_iterations == 2
-    assert any("injected by the test" in note for note in result.notes)
+    assert result.friction_stop == "failed"
     assert result.duration == pytest.approx(min(result.history), rel=1e-12)
     assert recheck_torques(problem, result.s, result.sd) <= tol.FRICTION_RECHECK_REL

@@ -15,9 +15,13 @@ from scipy.optimize import linprog
 
 import cvxtopp as ct
 from cvxtopp import metrics
-from cvxtopp.formulations import stage_exact
-from cvxtopp.formulations.socp import DirectClarabelSocp, SocpModel, point_bounds
-from cvxtopp.formulations.toppra_lp import STAGE_SOLVERS, StageData, register_stage_solver
+from cvxtopp.formulations import SolverSettings, socp_direct, stage_exact
+from cvxtopp.formulations.clarabel_setup import ATTEMPTS
+from cvxtopp.formulations.feasible_sets import point_bounds
+from cvxtopp.formulations.socp import SocpModel
+from cvxtopp.formulations.socp_direct import DirectClarabelSocp
+from cvxtopp.formulations.socp_split import SplitTuning
+from cvxtopp.formulations.toppra_stages import STAGE_SOLVERS, StageData, register_stage_solver
 
 from . import tolerances as tol
 
@@ -110,7 +114,7 @@ def test_exact_matches_cvxpy_sets_and_profile(case: str, request) -> None:
 
 
 class _PerLpExact(stage_exact.ExactStageSolver):
-    """The exact backend without its whole-pass kernels: _Passes drives lp2/lp1 stage by stage."""
+    """The exact backend without its whole-pass kernels: Passes drives lp2/lp1 stage by stage."""
 
     controllable_sets = None
     greedy_forward = None
@@ -148,7 +152,7 @@ def test_exact_plain_python_fallback_equals_compiled(circle100) -> None:
 
 def test_exact_backend_rejects_options(circle100) -> None:
     with pytest.raises(ct.InvalidInputError):
-        ct.solve(circle100, "toppra-lp", solver="exact", tol_feas=1e-9)
+        ct.solve(circle100, "toppra-lp", solver="exact", settings={"solver_options": {"tol_feas": 1e-9}})
 
 
 def test_exact_reports_infeasible_like_cvxpy(two_link, circle) -> None:
@@ -164,7 +168,7 @@ def test_exact_reports_infeasible_like_cvxpy(two_link, circle) -> None:
 # ---------------------------------------------------------------------------------------------- CVXPY stage LPs
 def test_cvxpy_data_update_path_equals_dpp_resolve(circle100) -> None:
     direct = ct.solve(circle100, "toppra-lp")
-    dpp = ct.solve(circle100, "toppra-lp", direct=False)
+    dpp = ct.solve(circle100, "toppra-lp", settings={"direct": False})
     assert direct.solver_status == "Solved" and dpp.solver_status == "Solved"  # Clarabel's own status
     assert direct.duration == pytest.approx(dpp.duration, rel=tol.FAST_PATH_DURATION_REL)
     scale = _set_scale(dpp.controllable)
@@ -176,7 +180,7 @@ def test_cvxpy_data_update_path_equals_dpp_resolve(circle100) -> None:
 def test_direct_socp_equals_cvxpy_model(case: str, request) -> None:
     problem = request.getfixturevalue(case)
     direct = ct.solve(problem, "socp")
-    model = ct.solve(problem, "socp", socp_backend="cvxpy")
+    model = ct.solve(problem, "socp", settings={"socp_backend": "cvxpy"})
     assert direct.status == "optimal" and direct.solver_status == "Solved"
     assert direct.duration == pytest.approx(model.duration, rel=tol.FAST_PATH_DURATION_REL)
     assert metrics.grid_violation(problem, direct.profile) <= tol.GRID_VIOLATION
@@ -217,8 +221,8 @@ def test_pruned_rows_never_bind(arm6_torque) -> None:
     problem = arm6_torque
     direct = DirectClarabelSocp(problem)
     assert direct.rows_kept < direct.rows_total  # something was dropped
-    model = SocpModel(problem, "CLARABEL", solver_options={"socp_backend": "cvxpy"})
-    b, _ = model._solve_once("socp")
+    model = SocpModel(problem, "CLARABEL", settings=SolverSettings(socp_backend="cvxpy"))
+    b, _ = model.solve_once("socp")
     a = np.diff(b) / (2.0 * problem.delta)
     values = problem.rows.value(a, problem.b_hat(b))
     rows = problem.rows
@@ -234,8 +238,8 @@ def test_pruned_rows_never_bind(arm6_torque) -> None:
 
 
 def _cvxpy_optimum(problem: ct.Problem) -> np.ndarray:
-    model = SocpModel(problem, "CLARABEL", solver_options={"socp_backend": "cvxpy"})
-    b, _ = model._solve_once("socp")
+    model = SocpModel(problem, "CLARABEL", settings=SolverSettings(socp_backend="cvxpy"))
+    b, _ = model.solve_once("socp")
     return b
 
 
@@ -243,7 +247,7 @@ def _assert_certified_optimum(direct: DirectClarabelSocp, problem: ct.Problem, b
     """The pruned direct solve passes its certificate and has the duration of the reference optimum ``b``."""
     out = direct.solve()
     assert out.raw_status == "Solved" and not any("relaxation" in a for a in direct.attempts)
-    assert direct._within_intervals(direct.b.value)
+    assert direct.within_intervals(direct.b.value)
     T = ct.Profile.from_b(problem.s, b).duration
     assert ct.Profile.from_b(problem.s, np.maximum(direct.b.value, 0.0)).duration == pytest.approx(
         T, rel=tol.FAST_PATH_DURATION_REL
@@ -262,38 +266,33 @@ def test_exact_pruning_is_a_certified_relaxation(request, name: str) -> None:
     X = direct.intervals
     assert np.all(b >= X[:, 0] - tol.GRID_VIOLATION) and np.all(b <= X[:, 1] + tol.GRID_VIOLATION)
     values = problem.rows.value(np.diff(b) / (2.0 * problem.delta), problem.b_hat(b))
-    assert np.all(values[direct._relaxed_hi] <= problem.rows.hi[direct._relaxed_hi] + tol.GRID_VIOLATION)
-    assert np.all(values[direct._relaxed_lo] >= problem.rows.lo[direct._relaxed_lo] - tol.GRID_VIOLATION)
+    assert np.all(values[direct.relaxed_hi] <= problem.rows.hi[direct.relaxed_hi] + tol.GRID_VIOLATION)
+    assert np.all(values[direct.relaxed_lo] >= problem.rows.lo[direct.relaxed_lo] - tol.GRID_VIOLATION)
     _assert_certified_optimum(direct, problem, b)
 
 
 @pytest.mark.skipif(not stage_exact.HAVE_NUMBA, reason="exact pruning needs the numba kernels")
 def test_caps_far_above_the_feasible_intervals_are_a_certified_relaxation() -> None:
     """Velocity caps that K ∩ L keeps b far below (near the path ends) are dropped; same optimum, certified."""
-    import cvxtopp.formulations.socp as socp
-
     problem = ct.Problem(ct.Robot.arm6(), ct.JointPath.random_waypoints(6, seed=2), 2000, scheme="collocation")
     direct = DirectClarabelSocp(problem)
-    caps = direct._relaxed_caps
+    caps = direct.relaxed_caps
     assert direct.intervals is not None and caps.size > 0
-    assert np.all(direct.intervals[caps, 1] < socp.CAP_RELAX * problem.b_upper[caps])
+    assert np.all(direct.intervals[caps, 1] < socp_direct.CAP_RELAX * problem.b_upper[caps])
     full = DirectClarabelSocp(problem, exact_prune=False)  # every row and cap
-    assert full._relaxed_caps.size == 0 and full.solve().raw_status == "Solved"
+    assert full.relaxed_caps.size == 0 and full.solve().raw_status == "Solved"
     b = full.b.value
     assert np.all(b[caps] <= problem.b_upper[caps])
     _assert_certified_optimum(direct, problem, b)
     broken = direct.b.value.copy()
     broken[caps[0]] = problem.b_upper[caps[0]] * 1.01  # a relaxed cap violated: no certificate
-    assert not direct._within_intervals(broken)
+    assert not direct.within_intervals(broken)
 
 
 @pytest.mark.skipif(not stage_exact.HAVE_NUMBA, reason="exact pruning needs the numba kernels")
-def test_failed_relaxation_certificate_solves_with_all_rows(monkeypatch, arm6_torque) -> None:
-    import cvxtopp.formulations.socp as socp
-
+def test_failed_relaxation_certificate_solves_with_all_rows(arm6_torque) -> None:
     reference = ct.solve(arm6_torque, "socp").duration
-    monkeypatch.setattr(socp, "RELAXATION_CHECK", -1.0)  # no optimum passes
-    direct = DirectClarabelSocp(arm6_torque)
+    direct = DirectClarabelSocp(arm6_torque, relaxation_check=-1.0)  # no optimum passes
     out = direct.solve()
     assert "relaxation left K ∩ L" in direct.attempts and out.raw_status == "Solved"
     assert ct.Profile.from_b(arm6_torque.s, direct.b.value).duration == pytest.approx(
@@ -326,13 +325,11 @@ def test_row_ranges_match_highs(arm6_vel_midpoint) -> None:
     assert checked >= 20
 
 
-def test_direct_socp_cascade_falls_back_and_keeps_raw_status(monkeypatch, circle100) -> None:
+def test_direct_socp_cascade_falls_back_and_keeps_raw_status(circle100) -> None:
     """A first attempt that stops early (MaxIterations) is retried; the winning status is Clarabel's own."""
-    import cvxtopp.formulations.socp as socp
-
     reference = ct.solve(circle100, "socp").duration
-    monkeypatch.setattr(socp, "DIRECT_SETTINGS", {**socp.DIRECT_SETTINGS, "max_iter": 3})
-    model = DirectClarabelSocp(circle100)
+    stopped = [{**settings, "max_iter": 3} for settings in ATTEMPTS]
+    model = DirectClarabelSocp(circle100, attempts=(stopped[0], *ATTEMPTS[1:]))
     out = model.solve()
     assert model.attempts[0] == "direct:MaxIterations" and len(model.attempts) == 2
     assert out.raw_status == "Solved" and out.iterations > 3
@@ -340,9 +337,7 @@ def test_direct_socp_cascade_falls_back_and_keeps_raw_status(monkeypatch, circle
         reference, rel=tol.FAST_PATH_DURATION_REL
     )
     # every direct attempt stopped early: the CVXPY model is the last resort
-    for name in ("FALLBACK_SETTINGS", "SHORT_STEP_SETTINGS"):
-        monkeypatch.setattr(socp, name, {**getattr(socp, name), "max_iter": 3})
-    model = DirectClarabelSocp(circle100)
+    model = DirectClarabelSocp(circle100, attempts=tuple(stopped))
     out = model.solve()
     assert model.attempts[-1] == "cvxpy:Solved" and len(model.attempts) == 4
     result = ct.solve(circle100, "socp")
@@ -351,11 +346,11 @@ def test_direct_socp_cascade_falls_back_and_keeps_raw_status(monkeypatch, circle
 
 def test_retried_forward_steps_count_in_iterations_and_time(monkeypatch, circle100) -> None:
     """A forward-pass LP that fails and is retried with widened rows counts: iterations and seconds add up."""
-    from cvxtopp.formulations import toppra_lp
+    from cvxtopp.formulations import toppra_stages
     from cvxtopp.formulations.base import SolveOutcome
 
     reference = ct.solve(circle100, "toppra-lp", reachable=False)
-    original = toppra_lp.CvxpyStageSolver.lp1
+    original = toppra_stages.CvxpyStageSolver.lp1
     failed = SolveOutcome("infeasible", "PrimalInfeasible", 1000, 5.0)
 
     def lp1(self, k, x, tlo, thi, relax=0.0):  # noqa: ANN001, ANN202 - the stage-solver signature
@@ -363,7 +358,7 @@ def test_retried_forward_steps_count_in_iterations_and_time(monkeypatch, circle1
             return float("nan"), failed  # one failed first attempt, retried with relax = 1e-10
         return original(self, k, x, tlo, thi, relax)
 
-    monkeypatch.setattr(toppra_lp.CvxpyStageSolver, "lp1", lp1)
+    monkeypatch.setattr(toppra_stages.CvxpyStageSolver, "lp1", lp1)
     result = ct.solve(circle100, "toppra-lp", reachable=False)
     assert result.duration == pytest.approx(reference.duration, rel=tol.FAST_PATH_DURATION_REL)
     assert result.iterations >= reference.iterations - 20 + failed.iterations  # retry: ~ as many as the original
@@ -421,10 +416,8 @@ def arm6_split_T(arm6_split) -> float:
     return _duration(arm6_split, _cvxpy_optimum(arm6_split))
 
 
-def _spans(monkeypatch, stages: int = 100) -> None:
-    import cvxtopp.formulations.socp as socp
-
-    monkeypatch.setattr(socp, "SPLIT_STAGES", stages)
+#: spans of 100 stages, so that N = 400 splits
+SPANS = SplitTuning(stages=100)
 
 
 def _duration(problem: ct.Problem, b: np.ndarray) -> float:
@@ -432,72 +425,58 @@ def _duration(problem: ct.Problem, b: np.ndarray) -> float:
 
 
 @needs_split
-def test_split_solve_is_certified_against_the_cvxpy_optimum(monkeypatch, arm6_split, arm6_split_T) -> None:
+def test_split_solve_is_certified_against_the_cvxpy_optimum(arm6_split, arm6_split_T) -> None:
     """Spans joined into one feasible profile; the dual bound lies below the independent optimum; same duration."""
-    import cvxtopp.formulations.socp as socp
-
-    _spans(monkeypatch)
     problem = arm6_split
     T_ref = arm6_split_T
-    split = DirectClarabelSocp(problem)
+    split = DirectClarabelSocp(problem, split=SPANS)
     out = split.solve()
     assert out.raw_status == "Solved" and split.attempts[-1].startswith("split:")
     assert len(split.cuts) >= 3 and "merged" in " ".join(split.attempts)  # one cut binds, another is dropped
     assert split.split_lower <= T_ref * (1 + 1e-8)  # a lower bound indeed (to the solvers' tolerance)
     T = _duration(problem, split.b.value)
-    assert T - split.split_lower <= socp.SPLIT_GAP * T
+    assert T - split.split_lower <= SPANS.gap * T
     assert T == pytest.approx(T_ref, rel=tol.FAST_PATH_DURATION_REL)
     assert metrics.grid_violation(problem, ct.Profile.from_b(problem.s, split.b.value)) <= 1e-12  # polished
     assert np.all(split.b.value <= problem.b_upper)
-    whole = DirectClarabelSocp(problem, split=False)
+    whole = DirectClarabelSocp(problem, split=None)
     assert whole.solve().raw_status == "Solved" and whole.attempts == ["direct:Solved"]
     assert out.iterations > whole.solve().iterations  # the spans' iterations add up
-    result = ct.solve(problem, "socp")
+    result = ct.solve(problem, "socp", settings={"socp_split_stages": SPANS.stages})
     assert any("spans; certified" in note for note in result.notes)
-    off = ct.solve(problem, "socp", socp_split=False)
+    off = ct.solve(problem, "socp", settings={"socp_split": False})
     assert not any("spans" in note for note in off.notes) and off.duration == pytest.approx(
         result.duration, rel=tol.FAST_PATH_DURATION_REL
     )
 
 
 @needs_split
-def test_split_without_certificate_solves_the_whole_problem(monkeypatch, arm6_split) -> None:
-    """A gap above SPLIT_GAP, or a polish that fails, is no certificate: the whole problem is solved."""
-    import cvxtopp.formulations.socp as socp
-
-    _spans(monkeypatch)
-    whole = DirectClarabelSocp(arm6_split, split=False)
+def test_split_without_certificate_solves_the_whole_problem(arm6_split) -> None:
+    """A gap above the accepted one, or a polish that fails, is no certificate: the whole problem is solved."""
+    whole = DirectClarabelSocp(arm6_split, split=None)
     reference = whole.solve()
-    accepted = DirectClarabelSocp(arm6_split)
+    accepted = DirectClarabelSocp(arm6_split, split=SPANS)
     accepted.solve()
     gap = accepted.split_gap
-    assert 0.0 < gap <= socp.SPLIT_GAP
+    assert 0.0 < gap <= SPANS.gap
+    failed = {"polish": lambda problem, b: (b, float("inf"), False)}
     for threshold, polish_ok in ((0.5 * gap, True), (2.0 * gap, False)):
-        monkeypatch.setattr(socp, "SPLIT_GAP", threshold)
-        if not polish_ok:
-            monkeypatch.setattr(socp, "polish", lambda problem, b: (b, float("inf"), False))
-        direct = DirectClarabelSocp(arm6_split)
+        tuning = SplitTuning(stages=SPANS.stages, gap=threshold)
+        direct = DirectClarabelSocp(arm6_split, split=tuning, **({} if polish_ok else failed))
         out = direct.solve()
         assert direct.attempts[-2].startswith("split gap") and direct.attempts[-1] == "direct:Solved"
         assert polish_ok or np.isinf(direct.split_gap)
         np.testing.assert_array_equal(direct.b.value, whole.b.value)  # the same whole problem, assembled lazily
         assert out.iterations > reference.iterations and out.seconds > 0.0
-    monkeypatch.undo()
-    _spans(monkeypatch)
-    monkeypatch.setattr(socp, "SPLIT_GAP", 2.0 * gap)
-    direct = DirectClarabelSocp(arm6_split)
+    direct = DirectClarabelSocp(arm6_split, split=SplitTuning(stages=SPANS.stages, gap=2.0 * gap))
     direct.solve()
     assert direct.attempts[-1].startswith("split:") and direct.split_gap == gap  # deterministic
 
 
 @needs_split
-def test_split_merges_a_bounded_number_of_times(monkeypatch, arm6_split, arm6_split_T) -> None:
+def test_split_merges_a_bounded_number_of_times(arm6_split, arm6_split_T) -> None:
     """No span reaches its cap (forced): two merges, then the whole problem; the bound stays a lower bound."""
-    import cvxtopp.formulations.socp as socp
-
-    _spans(monkeypatch)
-    monkeypatch.setattr(socp, "SPLIT_ACTIVE", -1.0)
-    direct = DirectClarabelSocp(arm6_split)
+    direct = DirectClarabelSocp(arm6_split, split=SplitTuning(stages=SPANS.stages, active=-1.0))
     assert len(direct.cuts) == 5  # three nominal cuts with slack
     out = direct.solve()
     merged = [a for a in direct.attempts if "merged" in a]
@@ -511,15 +490,14 @@ def test_split_merges_a_bounded_number_of_times(monkeypatch, arm6_split, arm6_sp
 
 
 @needs_split
-def test_split_with_a_cap_below_the_optimum_is_refused(monkeypatch, arm6_split, arm6_split_T) -> None:
+def test_split_with_a_cap_below_the_optimum_is_refused(arm6_split, arm6_split_T) -> None:
     """A cap 0.1 % under b*_c makes the joined profile slower than optimal: the dual bound exposes it."""
-    _spans(monkeypatch)
     problem = arm6_split
     T_ref = arm6_split_T
-    good = DirectClarabelSocp(problem)
+    good = DirectClarabelSocp(problem, split=SPANS)
     good.solve()
     c = int(good.cuts[1])  # a cut the accepted split used: b*_c = max L_c
-    direct = DirectClarabelSocp(problem)
+    direct = DirectClarabelSocp(problem, split=SPANS)
     direct.cuts = np.array([0, c, problem.N])
     direct.cut_value = direct.cut_value.copy()
     direct.cut_value[c] *= 0.999
@@ -530,12 +508,11 @@ def test_split_with_a_cap_below_the_optimum_is_refused(monkeypatch, arm6_split, 
 
 
 @needs_split
-def test_split_span_data_fix_the_start_and_cap_the_end(monkeypatch, arm6_split) -> None:
+def test_split_span_data_fix_the_start_and_cap_the_end(arm6_split) -> None:
     """An inner span's rows on b at its cuts: one +1 each on its first/last β, and their relaxed bounds."""
-    _spans(monkeypatch)
-    direct = DirectClarabelSocp(arm6_split)
+    direct = DirectClarabelSocp(arm6_split, split=SPANS)
     i0, i1 = int(direct.cuts[1]), int(direct.cuts[2])
-    d = direct._assemble(i0, i1, start=0.5)
+    d = direct.assemble(i0, i1, start=0.5)
     assert d.cut_rows.size == 2
     rows = d.A.tocsr()[d.cut_rows].toarray()
     n = i1 - i0
@@ -552,12 +529,11 @@ def test_split_span_data_fix_the_start_and_cap_the_end(monkeypatch, arm6_split) 
 
 
 @needs_split
-def test_split_cut_on_a_deceleration_arc_is_not_trusted(monkeypatch, arm6_split, arm6_split_T) -> None:
+def test_split_cut_on_a_deceleration_arc_is_not_trusted(arm6_split, arm6_split_T) -> None:
     """A cut where controllability binds (max K_c < max L_c) breaks the spans' assumptions; the answer stands."""
-    _spans(monkeypatch)
     problem = arm6_split
-    direct = DirectClarabelSocp(problem)
-    K, L = direct._sets
+    direct = DirectClarabelSocp(problem, split=SPANS)
+    K, L = direct.sets
     c = int(np.argmax(np.where(K[:, 1] > 0, (L[:, 1] - K[:, 1]) / np.maximum(L[:, 1], 1e-300), -np.inf)))
     assert K[c, 1] < 0.99 * L[c, 1]
     T_ref = arm6_split_T
@@ -565,7 +541,7 @@ def test_split_cut_on_a_deceleration_arc_is_not_trusted(monkeypatch, arm6_split,
     # capped just below max K_c, the second span starts where it must brake at once and would gain from a slower
     # start (its multiplier is < 0, so its dual bounds no relaxation): the two spans merge
     for cap, first in ((None, "split:PrimalInfeasible"), (K[c, 1] * (1 - 1e-5), f"split:merged at {c} (start")):
-        direct = DirectClarabelSocp(problem)
+        direct = DirectClarabelSocp(problem, split=SPANS)
         direct.cuts = np.array([0, c, problem.N])
         if cap is not None:
             direct.cut_value = direct.cut_value.copy()
@@ -578,48 +554,43 @@ def test_split_cut_on_a_deceleration_arc_is_not_trusted(monkeypatch, arm6_split,
 
 
 @needs_split
-def test_split_cuts_on_velocity_plateaus_and_needs_slack(monkeypatch) -> None:
+def test_split_cuts_on_velocity_plateaus_and_needs_slack() -> None:
     """Slow velocity caps bind on the whole middle: the cuts sit on the plateau, certified; with no node slack
     enough (forced), there is no cut and the problem is solved whole."""
-    import cvxtopp.formulations.socp as socp
-
-    _spans(monkeypatch)
     robot = ct.Robot.arm6(velocity_limits=np.full(6, 0.05))
     problem = ct.Problem(robot, ct.JointPath.random_waypoints(6, n_waypoints=6, seed=3), 400, scheme="collocation")
-    direct = DirectClarabelSocp(problem)
+    direct = DirectClarabelSocp(problem, split=SPANS)
     inner = direct.cuts[1:-1]
     assert inner.size >= 2
-    K, L = direct._sets
+    K, L = direct.sets
     np.testing.assert_allclose(direct.cut_value[inner], problem.b_upper[inner], rtol=1e-8)  # on the plateau
     assert np.all(K[inner, 1] >= problem.b_upper[inner] * (1 - 1e-9))
     direct.solve()
     assert direct.attempts[-1].startswith("split:") and "spans" in direct.attempts[-1]
     # T ≈ 140 s: the CVXPY model (no acceleration-limited scaling of b) is 6.5e-5 off here; the whole direct solve
     # and the exact TOPP-RA agree to 1e-8 and are the references
-    whole = DirectClarabelSocp(problem, split=False)
+    whole = DirectClarabelSocp(problem, split=None)
     whole.solve()
     T_ref = _duration(problem, whole.b.value)
     assert ct.solve(problem, "toppra-lp", solver="exact").duration == pytest.approx(T_ref, rel=1e-7)
     assert direct.split_lower <= T_ref * (1 + 1e-8)
     assert _duration(problem, direct.b.value) == pytest.approx(T_ref, rel=tol.FAST_PATH_DURATION_REL)
-    monkeypatch.setattr(socp, "SPLIT_SLACK", 10.0)
-    direct = DirectClarabelSocp(problem)
+    direct = DirectClarabelSocp(problem, split=SplitTuning(stages=SPANS.stages, slack=10.0))
     assert direct.parts == 1 and list(direct.cuts) == [0, problem.N]
     assert direct.solve().raw_status == "Solved" and direct.attempts == ["direct:Solved"]
 
 
 @needs_split
-def test_polish_passes_a_pinch_of_the_maximum_velocity_curve(monkeypatch) -> None:
+def test_polish_passes_a_pinch_of_the_maximum_velocity_curve() -> None:
     """Acceleration limits pinch the MVC at stage 160: two rows fix b_160 given b_161, and the joined spans' b_161
     leaves that interval empty by 2.2e-13. The polish takes the midpoint, so the split is certified."""
-    _spans(monkeypatch)
     robot = ct.Robot.arm6(velocity_limits=np.inf, acceleration_limits=3.0)
     problem = ct.Problem(robot, ct.JointPath.random_waypoints(6, n_waypoints=6, seed=3), 400, scheme="collocation")
-    direct = DirectClarabelSocp(problem)
+    direct = DirectClarabelSocp(problem, split=SPANS)
     direct.solve()
     assert direct.attempts[-1].startswith("split:") and "spans" in direct.attempts[-1]
     assert metrics.grid_violation(problem, ct.Profile.from_b(problem.s, direct.b.value)) <= 1e-10
-    whole = DirectClarabelSocp(problem, split=False)
+    whole = DirectClarabelSocp(problem, split=None)
     whole.solve()
     T = _duration(problem, whole.b.value)
     assert _duration(problem, direct.b.value) == pytest.approx(T, rel=tol.FAST_PATH_DURATION_REL)

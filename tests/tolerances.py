@@ -1,6 +1,6 @@
 """Every tolerance the tests use, in one place (the README's tolerance table mirrors this file)."""
 
-#: grid_violation / continuous checks at the constraint points (DESIGN §2): normalised by τmax.
+#: grid_violation / continuous checks at the constraint points (docs/design.md, Metrics): normalised by τmax.
 GRID_VIOLATION = 1e-6
 #: toppra-lp vs toppra (seidel) duration, relative.
 ORACLE_DURATION_REL = 1e-6

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import warnings
+from collections.abc import Mapping
 from dataclasses import replace
 
 from .certify import certified_solve, checked
-from .formulations import available_methods, get_formulation
+from .formulations import SolverSettings, available_methods, get_method
 from .formulations.base import InaccurateWarning
 from .metrics import grid_violation
 from .problem import Problem
@@ -17,7 +19,7 @@ log = logging.getLogger(__name__)
 
 __all__ = ["solve", "available_methods", "GRID_VIOLATION_LIMIT"]
 
-#: a result whose limit rows are exceeded by more than this (normalised, DESIGN §2) is never "optimal".
+#: a result whose limit rows are exceeded by more than this (normalised; docs/design.md, Metrics) is never "optimal".
 GRID_VIOLATION_LIMIT = 1e-6
 
 
@@ -26,9 +28,11 @@ def solve(
     method: str = "socp",
     solver: str | None = None,
     *,
+    options: object = None,
+    settings: SolverSettings | Mapping[str, object] | None = None,
     certify: bool | None = None,
     refine: bool = True,
-    **options: object,
+    **option_values: object,
 ) -> Result:
     """Compute the time-optimal time law of ``problem`` with the formulation ``method``.
 
@@ -39,6 +43,12 @@ def solve(
         A name from :func:`available_methods` (``"socp"``, ``"toppra-lp"``, …).
     solver : str, optional
         Solver name for that method (CVXPY solver names; ``"exact"`` for toppra-lp when available).
+    options : dataclass or mapping, optional
+        The method's options (:attr:`MethodSpec.options <cvxtopp.formulations.MethodSpec>`, e.g.
+        :class:`~cvxtopp.formulations.SocpOptions`), or a mapping of their names; ``**option_values`` add to it.
+    settings : SolverSettings or mapping, optional
+        What goes to the solver (``solver_options``) and the backend switches
+        (:class:`~cvxtopp.formulations.SolverSettings`).
     certify : bool, optional
         Make the profile keep every limit on every whole interval (:func:`cvxtopp.certify.certified_solve`).
         Default: True for the ``interpolation`` scheme (the Problem's default), False for ``collocation`` and
@@ -49,8 +59,14 @@ def solve(
         (:func:`cvxtopp.certify.refined_grid`), which buys back most of the time the one-s̈-per-interval
         discretisation costs there; the Result is then on that non-uniform grid (``result.s``,
         ``result.problem``).
-    **options
-        Method-specific options (see each formulation's docstring).
+    **option_values
+        Method options by name, e.g. ``max_jump=0.05`` for smooth-socp or ``reachable=False`` for toppra-lp.
+
+    Raises
+    ------
+    InvalidInputError
+        An unknown method, option or setting (the message names it and lists the valid ones), or a value of
+        the wrong type.
 
     Returns
     -------
@@ -62,10 +78,16 @@ def solve(
     """
     from .scaling import solve_normalised  # solves on s/λ with max|q′| = 1 when that is better conditioned
 
-    formulation = get_formulation(method)
+    spec = get_method(method)
+    if option_values:
+        if isinstance(options, spec.options):
+            options = dataclasses.asdict(options)  # type: ignore[call-overload]
+        options = {**dict(options or {}), **option_values}  # type: ignore[call-overload]
+    opts = spec.make_options(options)
+    solver_settings = spec.make_settings(settings, solver)
 
     def run(p: Problem) -> Result:
-        return solve_normalised(p, formulation, solver=solver, **options)
+        return solve_normalised(p, lambda q: spec.run(q, solver, opts, solver_settings))
 
     if certify is None:
         certify = problem.scheme == "interpolation"

@@ -176,7 +176,7 @@ def refined_grid(problem: Problem, profile: Profile) -> np.ndarray | None:
     """The grid with the intervals around the switches of s̈ split, or None when there is none to split.
 
     With one s̈ per interval, an interval that holds a switch must keep its rows at both ends with one a_k,
-    and the duration pays for it to first order in Δ (measured: halving Δ everywhere halves T − T*). Splitting
+    and the duration pays for it to first order in Δ (T − T* is proportional to Δ). Splitting
     the REFINE_WIDTH intervals on either side of each switch (a node where some joint's torque jumps by more
     than SWITCH_JUMP·τmax) and of the path's ends into REFINE_FACTOR pieces buys most of that back for a few
     per cent more intervals.

@@ -154,6 +154,16 @@ def make_parser() -> argparse.ArgumentParser:
     solve.add_argument("--solver", default=None, help="CVXPY solver name (default CLARABEL)")
     solve.add_argument("--smooth", default="none", help="none | bezier | improved-bezier")
     solve.add_argument("--max-jump", type=float, default=None, help="δ for --method smooth-socp")
+    solve.add_argument(
+        "--option", action="append", default=[], metavar="NAME=VALUE", help="a method option (see cvxtopp methods)"
+    )
+    solve.add_argument(
+        "--setting",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="a solver setting: socp_backend, socp_split, direct, or solver_options.NAME for the solver",
+    )
     solve.add_argument("--json", action="store_true", help="print one JSON object")
     solve.add_argument("--trajectory-csv", default=None, help="write the time samples to FILE")
     solve.add_argument("--dt", type=float, default=1e-3, help="trajectory sampling period [s]")
@@ -183,12 +193,23 @@ def _solve_command(args: argparse.Namespace) -> int:
     robot = apply_limit_options(build_robot(args.robot), args)
     path = build_path(args.path, robot)
     problem = Problem(robot, path, args.grid, scheme=args.scheme, sd_start=args.sd_start, sd_end=args.sd_end)
-    options: dict[str, object] = {}
+    options = _assignments(args.option, "--option")
     if args.max_jump is not None:
         options["max_jump"] = args.max_jump
+    settings: dict[str, object] = {}
+    solver_options: dict[str, object] = {}
+    for name, value in _assignments(args.setting, "--setting").items():
+        if name.startswith("solver_options."):
+            solver_options[name.removeprefix("solver_options.")] = value
+        else:
+            settings[name] = value
+    if solver_options:
+        settings["solver_options"] = solver_options
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        result = solve(problem, method=args.method, solver=args.solver, certify=args.certify, **options)
+        result = solve(
+            problem, method=args.method, solver=args.solver, options=options, settings=settings, certify=args.certify
+        )
         if args.smooth != "none":
             from .smoothing import smooth
 
@@ -267,16 +288,43 @@ def _solve_command(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _methods_command(_: argparse.Namespace) -> int:
-    from .api import available_methods
+def _assignments(items: list[str], flag: str) -> dict[str, object]:
+    """NAME=VALUE pairs; VALUE as JSON where it parses (numbers, true/false, lists), else the string."""
+    out: dict[str, object] = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        if not sep or not name.strip():
+            raise InvalidInputError(flag, item, "expected NAME=VALUE")
+        try:
+            value: object = json.loads(text)
+        except json.JSONDecodeError:
+            value = text
+        out[name.strip()] = value
+    return out
 
-    for name, description in available_methods().items():
-        print(f"{name:16s} {description}")
+
+def _methods_command(_: argparse.Namespace) -> int:
+    from dataclasses import MISSING, fields
+
+    from .formulations import methods
+
+    for name, spec in methods().items():
+        print(f"{name:16s} {spec.description}")
+        print(f"{'':16s} {spec.capabilities.summary()}")
+        shown = []
+        for f in fields(spec.options):
+            default = (
+                "required"
+                if f.name in spec.capabilities.requires
+                else (repr(f.default) if f.default is not MISSING else "…")
+            )
+            shown.append(f"{f.name}={default}")
+        print(f"{'':16s} options: {', '.join(shown) or 'none'}; solvers: {', '.join(spec.solvers())}")
     return EXIT_OK
 
 
 def _bench_command(args: argparse.Namespace) -> int:
-    from .bench.runner import run_bench
+    from .bench.run import run_bench
 
     return run_bench(args)
 

@@ -1,4 +1,4 @@
-"""Path-projected dynamics coefficients via pinocchio (DESIGN §1).
+"""Path-projected dynamics coefficients via pinocchio (docs/design.md, Math).
 
 Along q(s), with a = s̈ and b = ṡ², the rigid-body torque is τ = m(s)·a + c(s)·b + g(s) with
 

@@ -1,4 +1,4 @@
-"""Metrics, one definition each (DESIGN §2), used by tests, the CLI and the benchmark alike.
+"""Metrics, one definition each (docs/design.md, Metrics), used by tests, the CLI and the benchmark alike.
 
 * ``duration`` T [s] = Σ 2Δ_k/(√b_k + √b_{k+1}).
 * ``torque_jump`` = max over interior grid points k and joints j of |τ_j(s_k⁺) − τ_j(s_k⁻)|/τmax_j, with

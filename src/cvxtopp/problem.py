@@ -1,6 +1,6 @@
 """Problem: robot + path + grid + boundary ṡ + scheme → constraint rows, computed once.
 
-Discretisation (DESIGN §1): b = ṡ² is piecewise linear in s and a = s̈ is constant on each interval,
+Discretisation (docs/design.md, Math): b = ṡ² is piecewise linear in s and a = s̈ is constant on each interval,
 b_{k+1} = b_k + 2 a_k Δ_k. Constraint point k (k = 0…N−1) carries the pair (a_k, b̂_k) with
 
 * ``collocation``: point s_k, b̂_k = b_k (toppra's default for torque);

@@ -155,6 +155,11 @@ class Result:
         Its worst relative excess of any limit anywhere on the path (NaN when unchecked).
     exchange_rounds : int
         Exchange rounds of a certified solve (:mod:`cvxtopp.certify`); 0 otherwise.
+    friction_stop : {"none", "converged", "rose", "failed", "cap"}
+        How the convex–concave loop for viscous friction ended (:mod:`cvxtopp.formulations.ccp`); ``"none"``
+        when it did not run.
+    friction_lowered : int
+        How often its first linearisation point was lowered.
     """
 
     problem: Problem
@@ -174,6 +179,8 @@ class Result:
     feasibility: str = "unchecked"
     continuous_excess: float = float("nan")
     exchange_rounds: int = 0
+    friction_stop: str = "none"
+    friction_lowered: int = 0
 
     def __post_init__(self) -> None:
         if self.status not in STATUSES:

@@ -9,7 +9,7 @@ T = Σ 2Δ_k/(√b_k + √b_{k+1}). The discrete problems on the grids s_k and s
 problem, but their numbers are not equally pleasant for an interior-point solver: a path given in
 millimetres of arc (s ∈ [0, 1e3]) has b ≈ 1e5, a micro-motion (q = q0 + ε p(s)) has b ≈ 1/ε, and
 Clarabel then ends "AlmostSolved" or "InsufficientProgress", or returns "Solved" far from the optimum
-(measured before this module: 7.09 s instead of 6.58 s for a two-link path with s ∈ [0, 1e3]).
+(docs/performance-notes.md has the measurement).
 
 The reference b_ref is the median, over the constraint points, of the a = 0 maximum velocity curve of the
 rows (min over rows of hi/G for G > 0 and lo/G for G < 0, and the joint velocity bounds; the √ terms and the
@@ -130,20 +130,16 @@ def _scale_sets(sets: np.ndarray, factor: float) -> np.ndarray:
     return sets * factor if sets.size else sets
 
 
-def solve_normalised(
-    problem: Problem, formulation: Callable[..., Result], solver: str | None = None, **options: object
-) -> Result:
-    """Run ``formulation`` on ``problem``, on a normalised path coordinate when that is better conditioned.
+def solve_normalised(problem: Problem, run: Callable[[Problem], Result]) -> Result:
+    """Run ``run`` on ``problem``, on a normalised path coordinate when that is better conditioned.
 
     Parameters
     ----------
     problem : Problem
         The caller's problem; the returned Result refers to it.
-    formulation : callable
-        ``formulation(problem, solver=..., **options) -> Result`` (a registered method).
-    solver : str, optional
-    **options
-        Passed to the formulation unchanged (every option of the shipped methods is scale-free).
+    run : callable
+        ``run(problem) -> Result`` (a registered method with its options; every option of the shipped methods
+        is scale-free).
 
     Returns
     -------
@@ -157,11 +153,11 @@ def solve_normalised(
     """
     lam = normalising_factor(problem)
     if lam == 1.0:
-        return flag_stalls(formulation(problem, solver=solver, **options))
+        return flag_stalls(run(problem))
     scaled = rescaled_problem(problem, lam)
     log.info("solving on s/λ with λ=%.6g", lam)
     try:
-        inner = formulation(scaled, solver=solver, **options)
+        inner = run(scaled)
     except InfeasibleError as exc:
         diagnosis = getattr(exc, "diagnosis", None)
         if diagnosis is not None:
@@ -212,11 +208,9 @@ def flag_stalls(result: Result) -> Result:
 
     TOPP-RA's greedy forward pass (Pham & Pham 2018) takes the top of each controllable set K_k. On a
     grid the top of K_k can be reachable only with a control that lands on x_{k+1} = 0; the pass then stops
-    the robot mid-path. Measured: on the shipped arm6 (random path, seed 2, N=300) three such stops make
-    toppra-lp 1.1 % slower than the SOCP on the same grid (toppra 0.6 itself gives the same 1.76712 s); on
-    a random 6-joint chain two consecutive zeros made the duration absurd (9.6e6 s; SOCP 47.5 s). Such a
-    profile satisfies every limit, so it is returned — but never silently: a :class:`StalledProfileWarning`
-    and a note name the grid points.
+    the robot mid-path, which can make the duration much longer than the SOCP's on the same grid, even absurd
+    (examples in docs/performance-notes.md). Such a profile satisfies every limit, so it is returned — but never
+    silently: a :class:`StalledProfileWarning` and a note name the grid points.
     Results without controllable sets (the SOCP) are returned unchanged: a stop there is part of the optimum.
     """
     stalled = stalled_points(result.profile.b, np.asarray(result.controllable))

@@ -1,15 +1,20 @@
-"""Smoothing figures in the seed's style (seed Figs. 9–12), PNG via matplotlib's Agg backend.
+"""The common figure helpers of the bench and the smoothing figures in the seed's style (seed Figs. 9–12).
+
+matplotlib is imported only in this module and :mod:`cvxtopp.bench.figures_report`, and only when a figure is
+drawn: :func:`pyplot` returns ``matplotlib.pyplot`` on the Agg backend with the report's style, and
+:func:`save_figure` writes a PNG atomically and closes the figure.
 
 * :func:`phase_plane_figure` — ṡ(s) of the original, bezier and improved-bezier profiles, with zoomed panels on
   the smoothed windows (Fig. 9);
 * :func:`sdd_figure` — s̈(s) before and after (Figs. 10–11);
 * :func:`torque_figure` — joint torques τ(t) before and after, τ by pinocchio RNEA on 1 ms samples, with the
   limits (Fig. 12);
-* :func:`smoothing_figures` — all three from profiles, as called by :mod:`cvxtopp.bench.report`.
+* :func:`smoothing_figures` — all three from profiles, as the report draws them
+  (:func:`cvxtopp.bench.figures_report.saved_smoothing_figures`).
 
 Each figure function takes :class:`~cvxtopp.result.Result` objects (``*_figure``) or a Problem with labelled
 profiles (``plot_*``) and an output path, writes one PNG with labelled axes, units and a legend, and returns the
-path. matplotlib is imported only when a figure is drawn.
+path.
 """
 
 from __future__ import annotations
@@ -164,7 +169,8 @@ def plot_sdd(problem: Problem, curves: Mapping[str, Profile], path: str | Path, 
     """Seed Figs. 10–11: s̈(s) of each labelled profile (piecewise constant), before and after.
 
     The top panel overlays all curves; the bottom panel shows the torque jump at each grid node,
-    max_j |m_j(s_k)(a_k − a_{k−1})|/τmax_j (DESIGN §2), on a log scale, so the removed discontinuities show.
+    max_j |m_j(s_k)(a_k − a_{k−1})|/τmax_j (``docs/design.md``, section "Metrics"), on a log scale, so the
+    removed discontinuities show.
     """
     plt = pyplot()
     fig, (ax, jx) = plt.subplots(
@@ -249,7 +255,7 @@ def torque_figure(results: Sequence[Result], path: str | Path, title: str = "", 
 def smoothing_figures(
     problem: Problem, original: Profile, bezier: Profile, improved: Profile, folder: str | Path
 ) -> list[Path]:
-    """The three smoothing figures for one problem, as :mod:`cvxtopp.bench.report` calls them.
+    """The three smoothing figures for one problem, as the report draws them.
 
     Writes ``smoothing_phase_plane.png`` (Fig. 9), ``smoothing_sdd.png`` (Figs. 10–11) and
     ``smoothing_torques.png`` (Fig. 12, original vs improved-bezier) into ``folder``; returns their paths.

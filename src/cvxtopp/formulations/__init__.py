@@ -1,6 +1,19 @@
-"""Formulations, one file each, registered by name (see :func:`available_methods`)."""
+"""Formulations, one file each, registered by name with their options and capabilities (:mod:`.registry`)."""
 
 from . import smooth_socp, socp, stage_exact, toppra_lp  # noqa: F401  (registration side effects)
-from .base import available_methods, conic_solvers, get_formulation, register
+from .base import conic_solvers
+from .options import SmoothSocpOptions, SocpOptions, SolverSettings, ToppraOptions
+from .registry import Capabilities, MethodSpec, available_methods, get_method, methods
 
-__all__ = ["available_methods", "conic_solvers", "get_formulation", "register"]
+__all__ = [
+    "available_methods",
+    "conic_solvers",
+    "get_method",
+    "methods",
+    "Capabilities",
+    "MethodSpec",
+    "SocpOptions",
+    "SmoothSocpOptions",
+    "ToppraOptions",
+    "SolverSettings",
+]

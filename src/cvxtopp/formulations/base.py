@@ -1,4 +1,4 @@
-"""What every formulation shares: the registry, the CVXPY solve path and the status map.
+"""What every formulation shares: the CVXPY solve path, solver names and the status map.
 
 Statuses (cvxpy's conventions, Clarabel's own status kept verbatim):
 
@@ -13,7 +13,6 @@ from __future__ import annotations
 import logging
 import time
 import warnings
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import cvxpy as cp
@@ -23,10 +22,6 @@ from ..errors import InvalidInputError, SolverError
 log = logging.getLogger(__name__)
 
 __all__ = [
-    "Formulation",
-    "register",
-    "get_formulation",
-    "available_methods",
     "SolveOutcome",
     "CvxpySolve",
     "conic_solvers",
@@ -37,35 +32,6 @@ __all__ = [
 
 class InaccurateWarning(UserWarning):
     """A solver returned an inaccurate ("almost solved") solution."""
-
-
-# A formulation is a callable (problem, solver, **options) -> Result.
-Formulation = Callable[..., object]
-
-_REGISTRY: dict[str, tuple[Formulation, str]] = {}
-
-
-def register(name: str, description: str) -> Callable[[Formulation], Formulation]:
-    """Decorator: register a formulation under ``name``."""
-
-    def deco(fn: Formulation) -> Formulation:
-        _REGISTRY[name] = (fn, description)
-        return fn
-
-    return deco
-
-
-def available_methods() -> dict[str, str]:
-    """Registered formulation names → one-line descriptions."""
-    return {name: desc for name, (_, desc) in sorted(_REGISTRY.items())}
-
-
-def get_formulation(name: str) -> Formulation:
-    """The formulation registered as ``name``; an unknown name lists the valid ones."""
-    try:
-        return _REGISTRY[name][0]
-    except KeyError:
-        raise InvalidInputError("method", name, f"unknown method; valid: {', '.join(sorted(_REGISTRY))}") from None
 
 
 def conic_solvers() -> list[str]:

@@ -7,8 +7,8 @@ afterwards, the jump of every joint torque across every interior grid node k is 
 
 with a_k = (b_{k+1} − b_k)/(2Δ_k) eliminated as in Verscheure's SOCP (Verscheure et al., IEEE TAC 2009). The
 rows are linear in b, so the program stays an SOCP (the friction handling of ``socp`` applies unchanged) and
-its optimum is the fastest profile on the grid whose ``torque_jump`` (DESIGN §2) is ≤ δ. It needs no switch
-detection and no heuristics; δ is the user's choice (dimensionless, a fraction of τmax_j).
+its optimum is the fastest profile on the grid whose ``torque_jump`` (docs/design.md, Metrics) is ≤ δ. It
+needs no switch detection and no heuristics; δ is the user's choice (dimensionless, a fraction of τmax_j).
 
 The rows are built by :class:`~cvxtopp.formulations.socp.SocpModel` (``max_jump=δ``); this module only
 validates δ and registers the method.
@@ -16,34 +16,21 @@ validates δ and registers the method.
 
 from __future__ import annotations
 
-import math
-
-from ..errors import InvalidInputError
 from ..problem import Problem
 from ..result import Result
-from .base import register
-from .socp import _run
+from .base import conic_solvers
+from .options import SmoothSocpOptions, SolverSettings
+from .registry import Capabilities, MethodSpec, register
+from .socp import run_socp
 
-__all__ = ["solve_smooth_socp", "METHOD"]
+__all__ = ["solve_smooth_socp", "METHOD", "SPEC"]
 
 METHOD = "smooth-socp"
 
 
-def _max_jump(value: object) -> float:
-    """δ as a float; InvalidInputError unless finite and > 0."""
-    if value is None:
-        raise InvalidInputError("max_jump", value, "smooth-socp needs max_jump=δ > 0 (a fraction of τmax, e.g. 0.05)")
-    try:
-        delta = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise InvalidInputError("max_jump", value, "must be a number > 0") from None
-    if not (math.isfinite(delta) and delta > 0):
-        raise InvalidInputError("max_jump", value, "must be finite and > 0")
-    return delta
-
-
-@register(METHOD, "SOCP with |m_j(s_k)(a_k − a_{k−1})| ≤ δ·τmax_j at every grid point (needs max_jump=δ)")
-def solve_smooth_socp(problem: Problem, solver: str | None = None, **options: object) -> Result:
+def solve_smooth_socp(
+    problem: Problem, solver: str | None, options: SmoothSocpOptions, settings: SolverSettings
+) -> Result:
     """Solve the time-optimal SOCP with the torque jump bounded by δ·τmax at every interior grid node.
 
     Parameters
@@ -51,9 +38,10 @@ def solve_smooth_socp(problem: Problem, solver: str | None = None, **options: ob
     problem : Problem
     solver : str, optional
         Any installed CVXPY conic solver (default ``"CLARABEL"``).
-    **options
+    options : SmoothSocpOptions
         ``max_jump`` (required): δ > 0, the largest allowed |Δτ_j|/τmax_j across a grid node
-        (dimensionless). ``ccp_tol`` and ``ccp_max_iter`` as for ``socp``; the rest go to the solver.
+        (dimensionless); the convex–concave iterations as for ``socp``.
+    settings : SolverSettings
 
     Returns
     -------
@@ -62,10 +50,21 @@ def solve_smooth_socp(problem: Problem, solver: str | None = None, **options: ob
 
     Raises
     ------
-    InvalidInputError
-        ``max_jump`` missing, not a number, or ≤ 0.
     InfeasibleError
         No profile on this grid meets the limits with jumps ≤ δ (e.g. δ too small for the boundary values).
     """
-    delta = _max_jump(options.pop("max_jump", None))
-    return _run(problem, METHOD, solver, delta, **options)
+    return run_socp(problem, METHOD, solver, options, settings, max_jump=options.max_jump)
+
+
+SPEC = register(
+    MethodSpec(
+        name=METHOD,
+        description="SOCP with |m_j(s_k)(a_k − a_{k−1})| ≤ δ·τmax_j at every grid point (needs max_jump=δ)",
+        run=solve_smooth_socp,
+        options=SmoothSocpOptions,
+        capabilities=Capabilities(
+            limits=("torque", "velocity", "acceleration", "torque_jump"), requires=("max_jump",), global_optimum=True
+        ),
+        solvers=lambda: tuple(conic_solvers()),
+    )
+)

@@ -12,7 +12,7 @@ answer a simplex or Seidel's algorithm (Seidel 1991) would give, to floating-poi
 The passes (controllable sets, the greedy pass's targets, greedy forward pass, reachable sets) only need
 such projections, so the backend offers them as whole-pass kernels (``controllable_sets``,
 ``greedy_targets``, ``greedy_forward``, ``reachable_sets``) that
-:class:`~cvxtopp.formulations.toppra_lp._Passes` calls when present; ``lp2`` and ``lp1`` implement the
+:class:`~cvxtopp.formulations.toppra_passes.Passes` calls when present; ``lp2`` and ``lp1`` implement the
 per-stage :class:`~cvxtopp.formulations.toppra_lp.StageSolver` interface with the same kernels. The kernels
 are compiled with numba when it is installed (``pip install cvxtopp[fast]``) and
 run as plain Python otherwise (same numbers, slower).
@@ -31,7 +31,8 @@ import numpy as np
 
 from ..compiled import HAVE_NUMBA, jit
 from .base import SolveOutcome
-from .toppra_lp import StageData, StageSolver, register_stage_solver
+from .toppra_passes import TRIM_GAIN, TRIM_ITERATIONS, TRIM_SLACK, TRIM_TOL
+from .toppra_stages import StageData, StageSolver, register_stage_solver
 
 log = logging.getLogger(__name__)
 
@@ -224,7 +225,7 @@ def _next_max(au, ax, lo, hi, dd, x, tlo, thi):  # pragma: no cover - compiled
 
 @jit
 def _trim(au, ax, lo, hi, dd, x_lo, x_hi, tlo, thi, a, b, c, tol, gain, slack, iterations):  # pragma: no cover
-    """``_Passes._trim`` with exact projections: (trimmed top, number of LPs)."""
+    """``Passes._trim`` with exact projections: (trimmed top, number of LPs)."""
     scale = max(1.0, thi)
     n = 1
     f_hi, ok = _next_max(au, ax, lo, hi, dd, x_hi, tlo, thi)
@@ -280,7 +281,7 @@ def _trim(au, ax, lo, hi, dd, x_lo, x_hi, tlo, thi, a, b, c, tol, gain, slack, i
 
 @jit
 def _targets(Au, Ax, lo, hi, dd, x_upper, K, T, tol, gain, slack, iterations):  # pragma: no cover - compiled
-    """``_Passes._targets`` into T (N+1, 2); returns (number of LPs, ok) with ok = 0 when a set became empty."""
+    """``Passes._targets`` into T (N+1, 2); returns (number of LPs, ok) with ok = 0 when a set became empty."""
     N, r = Au.shape
     m_max = 2 * r + 4
     a = np.empty(m_max)
@@ -479,8 +480,7 @@ class ExactStageSolver(StageSolver):
         return x, int(bad), time.perf_counter() - t0
 
     def greedy_targets(self, K: np.ndarray) -> tuple[np.ndarray | None, int, float]:
-        """The greedy pass's targets (``_Passes.targets``), None if a set became empty; LPs; seconds."""
-        from .toppra_lp import TRIM_GAIN, TRIM_ITERATIONS, TRIM_SLACK, TRIM_TOL
+        """The greedy pass's targets (``Passes.targets``), None if a set became empty; LPs; seconds."""
 
         t0 = time.perf_counter()
         T = np.empty((self.data.N + 1, 2))

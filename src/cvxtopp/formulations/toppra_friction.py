@@ -48,14 +48,15 @@ import numpy as np
 from ..errors import InfeasibleError
 from ..problem import Problem
 from ..result import Profile, Result, Timings
-from .toppra_lp import METHOD, StageData, StageSolver, _Passes, make_stage_solver
+from .ccp import Iterate, convex_concave
+from .options import CHORD_RATIOS, SolverSettings, ToppraOptions
+from .toppra_passes import Passes
+from .toppra_stages import METHOD, StageData, StageSolver, make_stage_solver
 
 log = logging.getLogger(__name__)
 
 __all__ = ["FrictionPass", "linearised_stage_data", "solve_toppra_friction", "CHORD_RATIOS"]
 
-#: chord nodes of the convex-side interpolant, as multiples of the linearisation point c (plus 0, c, X).
-CHORD_RATIOS: tuple[float, ...] = (0.25, 0.5, 0.9, 1.1, 2.0, 4.0)
 #: the chord rows' redundant side is derived on b̂ ∈ [0, min(X, REDUNDANT_RANGE·c)].
 REDUNDANT_RANGE = 64.0
 #: normalised row excess a pass may have and still count as feasible (grid_violation's limit).
@@ -191,7 +192,9 @@ def _true_violation(problem: Problem, profile: Profile) -> float:
     return float(problem.rows.violation(profile.a, problem.b_hat(profile.b)).max(initial=0.0))
 
 
-def solve_toppra_friction(problem: Problem, solver: str | None = None, **options: object) -> Result:
+def solve_toppra_friction(
+    problem: Problem, solver: str | None, options: ToppraOptions, settings: SolverSettings
+) -> Result:
     """TOPP-RA with Coulomb and viscous friction by repeated linearised passes (module docstring).
 
     Parameters
@@ -200,11 +203,12 @@ def solve_toppra_friction(problem: Problem, solver: str | None = None, **options
         Its rows carry √b̂ terms (``problem.rows.has_sqrt``).
     solver : str, optional
         Stage-LP backend name, as for ``toppra-lp``.
-    **options
-        ``ccp_tol`` (1e-9): stop when |ΔT| ≤ ccp_tol·T; ``ccp_max_iter`` (30): most linearised passes;
-        ``reachable`` (True): compute the reachable sets of the returned pass; ``trim`` (``"stalls"``): the
-        greedy pass's targets as in ``toppra-lp``; ``chord_ratios``
-        (:data:`CHORD_RATIOS`). The rest go to the stage solver.
+    options : ToppraOptions
+        ``ccp_tol``: stop when |ΔT| ≤ ccp_tol·T; ``ccp_max_iter``: most linearised passes; ``reachable``:
+        compute the reachable sets of the returned pass; ``trim``: the greedy pass's targets as in
+        ``toppra-lp``; ``chord_ratios``: the convex side's chord nodes.
+    settings : SolverSettings
+        For the stage solver.
 
     Returns
     -------
@@ -218,12 +222,8 @@ def solve_toppra_friction(problem: Problem, solver: str | None = None, **options
         When even the first pass (after lowering its linearisation point) has an empty controllable set;
         the message names the stage.
     """
-    reachable = bool(options.pop("reachable", True))
-    trim = options.pop("trim", "stalls")
-    ccp_tol = float(options.pop("ccp_tol", 1e-9))  # type: ignore[arg-type]
-    ccp_max_iter = int(options.pop("ccp_max_iter", 30))  # type: ignore[arg-type]
-    ratios = tuple(float(r) for r in options.pop("chord_ratios", CHORD_RATIOS))  # type: ignore[union-attr]
-    solver_options = dict(options)
+    reachable, trim, ratios = options.reachable, options.trim, options.chord_ratios
+    ccp_tol, ccp_max_iter = options.ccp_tol, options.ccp_max_iter
     build = 0.0
     seconds = 0.0
     lp_iterations = 0
@@ -232,12 +232,12 @@ def solve_toppra_friction(problem: Problem, solver: str | None = None, **options
     relaxed = 0.0
     notes: list[str] = []
 
-    def run_pass(data: StageData) -> tuple[Profile, np.ndarray, _Passes, StageSolver]:
+    def run_pass(data: StageData) -> tuple[Profile, np.ndarray, Passes, StageSolver]:
         nonlocal build, seconds, lp_iterations, inaccurate, last_status, relaxed
         t0 = time.perf_counter()
-        stage = make_stage_solver(solver, data, dict(solver_options))
+        stage = make_stage_solver(solver, data, settings)
         build += time.perf_counter() - t0
-        passes = _Passes(problem, stage, trim=trim)
+        passes = Passes(problem, stage, trim=trim)
         try:
             K = passes.controllable()
             profile = passes.forward(K)
@@ -251,77 +251,33 @@ def solve_toppra_friction(problem: Problem, solver: str | None = None, **options
 
     # pass 0: Coulomb only (the rows without their √ terms); its profile is only a linearisation point
     start, _, _, _ = run_pass(StageData.linear(problem))
-    b_bar = start.b
 
-    history: list[float] = []
-    best: tuple[Profile, np.ndarray, StageSolver, StageData] | None = None
-    for attempt in range(5):
-        data = linearised_stage_data(problem, b_bar, ratios)
-        try:
-            profile, K, _, stage = run_pass(data)
-            break
-        except InfeasibleError as exc:
-            if attempt == 4:
-                raise InfeasibleError(
-                    f"{METHOD} (viscous friction): the controllable set of the linearised problem became "
-                    f"empty even with the linearisation point lowered 4 times ({exc})",
-                    index=exc.index,
-                    s=exc.s,
-                    joint=exc.joint,
-                ) from exc
-            b_bar = b_bar / 4.0
-            where = f" (stage {exc.index})" if exc.index >= 0 else ""
-            notes.append(f"first friction pass: linearised controllable set empty{where}; linearisation point ÷4")
-            log.info(notes[-1])
-    passes_run = 0
-    converged = False
-    while True:
-        passes_run += 1
-        T = profile.duration
+    def step(point: np.ndarray) -> Iterate[tuple[Profile, np.ndarray, StageSolver, StageData]]:
+        data = linearised_stage_data(problem, point, ratios)
+        profile, K, _, stage = run_pass(data)
         violation = _true_violation(problem, profile)
-        history.append(T)
-        log.info("friction pass %d: T=%.12g, violation %.3g", passes_run, T, violation)
-        if violation > FEASIBILITY_TOL:
-            notes.append(f"friction pass {passes_run} violates the true rows by {violation:.3g}; discarded")
-            log.warning(notes[-1])
-        elif best is None or T < best[0].duration:
-            best = (profile, K, stage, data)
-        if len(history) >= 2:
-            change = history[-1] - history[-2]
-            if abs(change) <= ccp_tol * T:
-                converged = True
-                break
-            if change > 0:
-                converged = True
-                notes.append(
-                    f"friction passes stopped when T rose by {change / T:.2g}·T at pass {passes_run}"
-                    " (the greedy pass is not an optimiser); the shortest pass is returned"
-                )
-                break
-        if passes_run >= ccp_max_iter:
-            break
-        data = linearised_stage_data(problem, profile.b, ratios)
-        try:
-            profile, K, _, stage = run_pass(data)
-        except InfeasibleError as exc:
-            # cannot happen in exact arithmetic (the previous profile meets these rows); numerically it can
-            # at near-zero speeds: keep the best pass so far, which is feasible
-            converged = True
-            notes.append(f"friction pass {passes_run + 1} found its linearised sets empty ({exc}); stopped")
-            log.warning(notes[-1])
-            break
-    if not converged:
-        notes.append(f"friction passes hit the cap ({ccp_max_iter}) before |ΔT| ≤ {ccp_tol:g}·T")
-        log.warning(notes[-1])
-    if best is None:
+        log.info("friction pass: T=%.12g, violation %.3g", profile.duration, violation)
+        return Iterate((profile, K, stage, data), profile.duration, profile.b, violation <= FEASIBILITY_TOL)
+
+    try:
+        ccp = convex_concave(start.b, step, tol=ccp_tol, max_iter=ccp_max_iter, what="friction pass")
+    except InfeasibleError as exc:
         raise InfeasibleError(
-            f"{METHOD} (viscous friction): no pass met the true rows to {FEASIBILITY_TOL:g} "
-            f"(last violation {violation:.3g})"
-        )
+            f"{METHOD} (viscous friction): the controllable set of the linearised problem became "
+            f"empty even with the linearisation point lowered 4 times ({exc})",
+            index=exc.index,
+            s=exc.s,
+            joint=exc.joint,
+        ) from exc
+    notes.extend(ccp.notes)
+    history = ccp.history
+    if ccp.best is None:
+        raise InfeasibleError(f"{METHOD} (viscous friction): no pass met the true rows to {FEASIBILITY_TOL:g}")
+    best = ccp.best.value
     profile, K, stage, data = best
     L = np.empty((0, 2))
     if reachable:
-        passes = _Passes(problem, stage)
+        passes = Passes(problem, stage)
         L = passes.reachable()
         seconds += passes.seconds
         lp_iterations += passes.iterations
@@ -342,11 +298,13 @@ def solve_toppra_friction(problem: Problem, solver: str | None = None, **options
             "ccp_tol": ccp_tol,
             "ccp_max_iter": ccp_max_iter,
             "chord_ratios": list(ratios),
-            "solver_options": solver_options,
+            "solver_options": dict(settings.solver_options),
         },
         controllable=K,
         reachable=L,
         iterations=lp_iterations,
         history=tuple(history),
         notes=tuple(notes),
+        friction_stop=ccp.stop,
+        friction_lowered=ccp.lowered,
     )

@@ -26,8 +26,10 @@ from ..formulations.polish import polish
 from ..metrics import grid_violation
 from ..problem import Problem
 from ..result import Profile, Result
-from .bezier import BezierOptions, RationalQuadraticBezier, Window, p1_weight, slope_weight, smooth_profile
+from .bezier import smooth_profile
+from .curves import RationalQuadraticBezier, p1_weight, slope_weight
 from .switches import Switch, SwitchRule, detect_switches
+from .windows import BezierOptions, Window
 
 __all__ = [
     "smooth",

@@ -1,0 +1,282 @@
+"""The results of a benchmark run on disk: the ``results.csv`` schema and I/O, and the saved profiles.
+
+* :data:`COLUMNS` is the CSV / DataFrame schema, in order; :class:`RowWriter` appends rows to a CSV one flushed
+  line at a time, and :func:`load_rows` reads a CSV back (also one cut short by a killed run).
+* :func:`run_label` names a row's kind of run for the tables and figures.
+* :func:`save_profiles` writes the profiles of one unit to ``profiles/<scenario>__N<N>.npz``;
+  :class:`SavedProfiles` and :func:`figure_unit` read them back for the report's figures.
+
+Nothing here solves a problem or draws a figure.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import logging
+import math
+import os
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pandas as pd
+
+from ..result import Profile
+from ..trajectory import atomic_write
+
+if TYPE_CHECKING:
+    from .scenario import Scenario
+
+log = logging.getLogger(__name__)
+
+__all__ = [
+    "COLUMNS",
+    "FLOAT_COLUMNS",
+    "INT_COLUMNS",
+    "OK_STATUSES",
+    "PROFILE_DIR",
+    "RESULTS_CSV",
+    "RowWriter",
+    "SavedProfiles",
+    "figure_unit",
+    "load_rows",
+    "one_line",
+    "profile_file",
+    "run_label",
+    "save_profiles",
+    "solved_rows",
+]
+
+RESULTS_CSV = "results.csv"
+PROFILE_DIR = "profiles"
+#: the statuses of a run that returned a profile
+OK_STATUSES = ("optimal", "inaccurate")
+
+#: the CSV / DataFrame columns, in order.
+COLUMNS = (
+    "scenario",
+    "robot",
+    "path",
+    "dof",
+    "N",
+    "scheme",
+    "limits",
+    "method",
+    "smoother",
+    "solver",
+    "external",
+    "status",
+    "feasibility",
+    "solver_status",
+    "error",
+    "duration",
+    "gap",
+    "torque_jump",
+    "torque_rate",
+    "grid_violation",
+    "continuous_violation",
+    "coefficients_time_s",
+    "build_time_s",
+    "solve_time_s",
+    "smoothing_time_s",
+    "check_time_s",
+    "total_time_s",
+    "wall_time_s",
+    "iterations",
+    "friction_iterations",
+    "exchange_rounds",
+    "max_jump",
+    "profile_key",
+    "notes",
+)
+
+#: the columns read back as floats (an empty cell is NaN)
+FLOAT_COLUMNS = (
+    "duration",
+    "gap",
+    "torque_jump",
+    "torque_rate",
+    "grid_violation",
+    "continuous_violation",
+    "coefficients_time_s",
+    "build_time_s",
+    "solve_time_s",
+    "smoothing_time_s",
+    "check_time_s",
+    "total_time_s",
+    "wall_time_s",
+    "max_jump",
+)
+#: the columns read back as integers (an empty cell is −1)
+INT_COLUMNS = ("dof", "N", "iterations", "friction_iterations", "exchange_rounds")
+
+
+# ----------------------------------------------------------------------------- rows
+def one_line(text: object) -> str:
+    """``text`` as one line: every run of whitespace (newlines included) becomes one space."""
+    return " ".join(str(text).split())
+
+
+def run_label(row: pd.Series) -> str:
+    """A row's kind of run for tables and figures.
+
+    Parameters
+    ----------
+    row : pandas.Series
+        One row of the results (needs ``method``, ``smoother``, ``solver`` and ``external``).
+
+    Returns
+    -------
+    str
+        The method, then `` + smoother`` unless none, ``[solver]`` unless Clarabel, and ``(external)`` for a peer.
+    """
+    text = str(row["method"])
+    if row["smoother"] != "none":
+        text += f" + {row['smoother']}"
+    if row["solver"] not in ("CLARABEL", "external", ""):
+        text += f" [{row['solver']}]"
+    return text + (" (external)" if bool(row["external"]) else "")
+
+
+def solved_rows(frame: pd.DataFrame) -> pd.DataFrame:
+    """The rows whose run returned a profile (status in :data:`OK_STATUSES`)."""
+    return frame[frame["status"].isin(OK_STATUSES)]
+
+
+# ----------------------------------------------------------------------------- CSV
+class RowWriter:
+    """Appends rows to a CSV, one ``write`` + flush per row, so an interrupted run keeps complete lines.
+
+    Parameters
+    ----------
+    path : Path
+        The CSV to create (its folder is created; an existing file is replaced). The header is written at once.
+    """
+
+    def __init__(self, path: Path) -> None:
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._fh = open(self.path, "w", newline="", encoding="utf-8")  # noqa: SIM115 - closed in close()
+        self._write(list(COLUMNS))
+
+    def _write(self, values: list[object]) -> None:
+        buf = io.StringIO()
+        csv.writer(buf, lineterminator="\n").writerow(values)
+        self._fh.write(buf.getvalue())
+        self._fh.flush()
+        os.fsync(self._fh.fileno())
+
+    def write(self, row: dict[str, object]) -> None:
+        """Append one row (missing columns are empty)."""
+        self._write([_csv_value(row.get(c, "")) for c in COLUMNS])
+
+    def close(self) -> None:
+        """Close the file."""
+        self._fh.close()
+
+
+def _csv_value(value: object) -> object:
+    if isinstance(value, float):
+        return "" if math.isnan(value) else repr(value)
+    if isinstance(value, str):
+        return one_line(value)
+    return value
+
+
+def load_rows(path: str | Path) -> pd.DataFrame:
+    """Reload a results CSV, also one cut short by a killed run.
+
+    Parameters
+    ----------
+    path : str or Path
+        A CSV written by :class:`RowWriter`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Every column of :data:`COLUMNS` (missing ones empty), typed: :data:`FLOAT_COLUMNS` as floats,
+        :data:`INT_COLUMNS` as integers, ``external`` as booleans. A trailing partial line is dropped.
+    """
+    text = Path(path).read_text(encoding="utf-8")
+    if text and not text.endswith("\n"):
+        text = text[: text.rfind("\n") + 1]
+    if not text.strip():
+        return pd.DataFrame({c: pd.Series(dtype=object) for c in COLUMNS})
+    frame = pd.read_csv(io.StringIO(text), dtype=str, keep_default_na=False)
+    missing = [c for c in COLUMNS if c not in frame.columns]
+    for c in missing:
+        frame[c] = ""
+    for c in FLOAT_COLUMNS:
+        frame[c] = pd.to_numeric(frame[c].replace("", np.nan), errors="coerce")
+    for c in INT_COLUMNS:
+        frame[c] = pd.to_numeric(frame[c].replace("", np.nan), errors="coerce").fillna(-1).astype(int)
+    frame["external"] = frame["external"].astype(str).str.lower().isin(("true", "1"))
+    return frame
+
+
+# ----------------------------------------------------------------------------- saved profiles
+def profile_file(scenario: Scenario, N: int) -> str:
+    """The saved profiles of one unit, relative to the output folder: ``profiles/<scenario>__N<N>.npz``."""
+    return f"{PROFILE_DIR}/{scenario.name}__N{N}.npz"
+
+
+def save_profiles(out: Path, rel: str, arrays: dict[str, np.ndarray]) -> None:
+    """Write ``arrays`` to ``out/rel`` as a compressed ``.npz``, atomically."""
+    atomic_write(out / rel, lambda tmp: np.savez_compressed(tmp, **arrays), suffix=".npz")
+
+
+class SavedProfiles:
+    """Profiles saved by the runner for one unit (``profiles/<scenario>__N<N>.npz``).
+
+    Parameters
+    ----------
+    folder : Path
+        The run's output folder.
+    rel : str
+        The file, relative to ``folder`` (:func:`profile_file`).
+    """
+
+    def __init__(self, folder: Path, rel: str) -> None:
+        self.rel = rel
+        with np.load(folder / rel) as data:
+            self.arrays = {k: data[k] for k in data.files}
+        self.s = self.arrays["s"]
+
+    def profile(self, key: str) -> Profile | None:
+        """The profile of the row ``key`` (``method|smoother|solver``), or None when it was not saved."""
+        b, a = self.arrays.get(f"{key}::b"), self.arrays.get(f"{key}::a")
+        if b is None or a is None:
+            return None
+        return Profile(self.arrays.get(f"{key}::s", self.s), b, a)  # a certified run has its own (refined) grid
+
+
+def figure_unit(frame: pd.DataFrame, folder: Path) -> tuple[str, int, SavedProfiles] | None:
+    """The unit whose profiles the seed-style figures show.
+
+    Parameters
+    ----------
+    frame : pandas.DataFrame
+        The results (:func:`load_rows`).
+    folder : Path
+        The folder the profiles were saved in (the CSV's folder).
+
+    Returns
+    -------
+    (str, int, SavedProfiles) or None
+        Scenario name, N and the profiles of the circle at the largest N with readable saved profiles (else of
+        any path), or None when no profiles were saved.
+    """
+    keyed = frame[frame["profile_key"].astype(str).str.len() > 0]
+    if keyed.empty:
+        return None
+    keyed = keyed.assign(_circle=keyed["path"] == "circle")
+    keyed = keyed.sort_values(["_circle", "N"], ascending=[False, False])
+    for _, row in keyed.iterrows():
+        rel = str(row["profile_key"]).split("#")[0]
+        if (folder / rel).is_file():
+            try:
+                return str(row["scenario"]), int(row["N"]), SavedProfiles(folder, rel)
+            except (OSError, ValueError, KeyError) as exc:
+                log.warning("could not read %s: %s", rel, exc)
+    return None

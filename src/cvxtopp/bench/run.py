@@ -1,0 +1,67 @@
+"""``cvxtopp bench``: run a suite, then record the run and write the report.
+
+This is the one place that joins the runner (:mod:`cvxtopp.bench.runner`, which solves and writes
+``results.csv``) and the report (:mod:`cvxtopp.bench.report`, which only reads files): neither imports the other.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import time
+from pathlib import Path
+
+from ..errors import InvalidInputError
+from .environment import write_run_info
+from .report import rebuild_report
+from .results import OK_STATUSES, RESULTS_CSV
+from .runner import run_suite
+from .suites import load_suite
+
+log = logging.getLogger(__name__)
+
+__all__ = ["run_bench"]
+
+
+def run_bench(args: argparse.Namespace) -> int:
+    """Run the suite of ``cvxtopp bench``, write ``OUT/results.csv``, ``OUT/run_info.json`` and the report.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options: ``suite`` (``default`` | ``quick`` | FILE), ``quick`` (the quick suite, over
+        ``suite``), ``out`` (the folder, default ``reports``), ``peers`` (run the installed peers) and ``jobs``
+        (processes, ≥ 1).
+
+    Returns
+    -------
+    int
+        The exit code: 0 (failed runs are rows of the results, not errors).
+
+    Raises
+    ------
+    InvalidInputError
+        When ``jobs`` < 1 or the suite cannot be loaded.
+    """
+    spec = "quick" if getattr(args, "quick", False) else str(getattr(args, "suite", "default"))
+    suite = load_suite(spec)
+    out = Path(getattr(args, "out", "reports"))
+    jobs = int(getattr(args, "jobs", 1) or 1)
+    if jobs < 1:
+        raise InvalidInputError("--jobs", jobs, "must be >= 1")
+    t0 = time.perf_counter()
+    frame, notices = run_suite(suite, out, peers=bool(getattr(args, "peers", True)), jobs=jobs)
+    wall = time.perf_counter() - t0
+    write_run_info(out, suite, notices, wall_time_s=wall, jobs=jobs)
+    report = rebuild_report(out / RESULTS_CSV, out)
+    failed = int((~frame["status"].isin(OK_STATUSES)).sum())
+    log.info("bench %s: %d rows (%d failed) in %.1f s; report %s", suite.name, len(frame), failed, wall, report)
+    from tqdm import tqdm
+
+    # the closing line of the progress display (stderr), not library output
+    tqdm.write(
+        f"cvxtopp bench {suite.name}: {len(frame)} rows ({failed} failed) in {wall:.1f} s; report {report}",
+        file=sys.stderr,
+    )
+    return 0

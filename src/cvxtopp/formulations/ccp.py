@@ -1,0 +1,178 @@
+"""The convex–concave loop for viscous friction, shared by socp, toppra-lp and the smoother's local re-solves.
+
+A row lo ≤ L(a, b) + H·√b̂ ≤ hi is convex on one side and concave on the other. Each iterate replaces √ on
+the concave side by its tangent at the previous iterate's b̄, which lies above √, so every iterate meets the
+true rows, and the previous iterate is feasible for the next program: in exact arithmetic the duration never
+rises (the convex–concave procedure, Lipp & Boyd, "Variations and extension of the convex–concave procedure",
+Optim. Eng. 2016). :func:`convex_concave` runs the iterates and stops when
+
+* the duration changes by at most ``tol`` (relative) against the best iterate so far, or
+* it rises (the solver's accuracy floor: a rise cannot happen in exact arithmetic), or
+* a later iterate fails (numerically, at near-zero speeds), or
+* ``max_iter`` iterates have run,
+
+and returns the shortest feasible iterate. When the first linearisation point admits no profile (heavy
+friction: the tangent exceeds √ by √b̄/2 at b = 0), the point is lowered, b̄ ← b̄/``shrink``, at most
+``lowerings`` times.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Generic, TypeVar
+
+import numpy as np
+
+from ..errors import InfeasibleError, SolverError
+
+log = logging.getLogger(__name__)
+
+__all__ = ["Iterate", "CcpOutcome", "convex_concave"]
+
+T = TypeVar("T")
+
+
+@dataclass(frozen=True)
+class Iterate(Generic[T]):
+    """One convex program solved around a linearisation point.
+
+    Attributes
+    ----------
+    value : object
+        What the caller needs back (a profile, a pass, b).
+    duration : float
+        Its duration T [s].
+    point : ndarray
+        The next linearisation point b̄ it gives, shape (N+1,).
+    feasible : bool
+        It meets the true rows (an iterate that does not is recorded in the history but never returned).
+    """
+
+    value: T
+    duration: float
+    point: np.ndarray
+    feasible: bool = True
+
+
+@dataclass(frozen=True)
+class CcpOutcome(Generic[T]):
+    """What :func:`convex_concave` ends with.
+
+    Attributes
+    ----------
+    best : Iterate or None
+        The shortest feasible iterate (None when none was feasible).
+    history : tuple of float
+        Every iterate's duration [s], in order.
+    stop : str
+        ``"converged"``, ``"rose"``, ``"failed"`` (a later iterate failed) or ``"cap"``.
+    notes : tuple of str
+        One line per lowering of the first point, discarded iterate and unusual stop.
+    lowered : int
+        How often the first linearisation point was lowered.
+    """
+
+    best: Iterate[T] | None
+    history: tuple[float, ...]
+    stop: str
+    notes: tuple[str, ...]
+    lowered: int
+
+
+def convex_concave(
+    start: np.ndarray,
+    step: Callable[[np.ndarray], Iterate[T]],
+    *,
+    tol: float,
+    max_iter: int,
+    lowerings: int = 4,
+    shrink: float = 4.0,
+    what: str = "friction iteration",
+    warn: bool = True,
+) -> CcpOutcome[T]:
+    """Run convex–concave iterates from the linearisation point ``start`` (see the module docstring).
+
+    Parameters
+    ----------
+    start : ndarray, shape (N+1,)
+        The first linearisation point b̄ [(path units/s)²] (e.g. the optimum without viscous friction).
+    step : callable
+        ``step(b̄) -> Iterate``: solve the program linearised at b̄; raises
+        :class:`~cvxtopp.errors.InfeasibleError` or :class:`~cvxtopp.errors.SolverError` when it fails.
+    tol : float
+        Stop when |T − T_best| ≤ tol·T.
+    max_iter : int
+        At most this many iterates.
+    lowerings : int
+        How often an infeasible first point may be lowered before the failure is raised.
+    shrink : float
+        The lowering factor, b̄ ← b̄/shrink.
+    what : str
+        The iterate's name in the notes ("friction iteration", "friction pass").
+    warn : bool
+        Log a cap, a failure or a discarded iterate as a warning (else as info).
+
+    Returns
+    -------
+    CcpOutcome
+
+    Raises
+    ------
+    InfeasibleError, SolverError
+        When the first iterate fails even after ``lowerings`` lowerings (a SolverError at once).
+    """
+    notes: list[str] = []
+    loud = log.warning if warn else log.info
+    point = np.asarray(start, dtype=float)
+    lowered = 0
+    while True:
+        try:
+            current = step(point)
+            break
+        except InfeasibleError as exc:
+            if lowered == lowerings:
+                raise
+            lowered += 1
+            point = point / shrink
+            where = f" (stage {exc.index})" if exc.index >= 0 else ""
+            notes.append(f"first {what}: the linearised problem is infeasible{where}; linearisation point ÷{shrink:g}")
+            log.info(notes[-1])
+    history: list[float] = []
+    best: Iterate[T] | None = None
+    stop = "cap"
+    while True:
+        T_now = current.duration
+        history.append(T_now)
+        if not current.feasible:
+            notes.append(f"{what} {len(history)} violates the true rows; discarded")
+            loud(notes[-1])
+        previous = best.duration if best is not None else np.inf
+        if current.feasible and T_now < previous:
+            best = current
+        if len(history) >= 2 and np.isfinite(previous):
+            change = T_now - previous
+            if abs(change) <= tol * T_now:
+                stop = "converged"
+                break
+            if change > 0:
+                stop = "rose"
+                notes.append(
+                    f"{what}s stopped at the solver's accuracy: T rose by {change / T_now:.2g}·T at {what}"
+                    f" {len(history)}; the best iterate is returned"
+                )
+                log.info(notes[-1])
+                break
+        if len(history) >= max_iter:
+            notes.append(f"{what}s hit the cap ({max_iter}) before |ΔT| ≤ {tol:g}·T")
+            loud(notes[-1])
+            break
+        try:
+            current = step(current.point)
+        except (InfeasibleError, SolverError) as exc:
+            stop = "failed"
+            notes.append(f"{what} {len(history) + 1} failed ({exc}); the best iterate is returned")
+            loud(notes[-1])
+            break
+    return CcpOutcome(best=best, history=tuple(history), stop=stop, notes=tuple(notes), lowered=lowered)

@@ -1,0 +1,141 @@
+"""The method registry: one :class:`MethodSpec` per formulation, with its options type and its capabilities.
+
+In the spirit of qpsolvers' per-solver modules and CVXPY's solver capability attributes: the API, the CLI,
+the bench and ``cvxtopp methods`` read a method's :class:`Capabilities` instead of dispatching on its name.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, fields
+from typing import TYPE_CHECKING, Any
+
+from ..errors import InvalidInputError
+from .options import SolverSettings, check_solver_options, parse
+
+if TYPE_CHECKING:
+    from ..problem import Problem
+    from ..result import Result
+
+__all__ = ["Capabilities", "MethodSpec", "register", "get_method", "available_methods", "methods"]
+
+#: ``run(problem, solver, options, settings) -> Result``
+Runner = Callable[["Problem", "str | None", Any, SolverSettings], "Result"]
+
+
+@dataclass(frozen=True)
+class Capabilities:
+    """What a method can do.
+
+    Attributes
+    ----------
+    schemes : tuple of str
+        The Problem schemes it solves (``collocation``, ``interpolation``, ``midpoint``).
+    friction : tuple of str
+        The friction terms it handles (``coulomb``, ``viscous``).
+    limits : tuple of str
+        The limits it keeps (``torque``, ``velocity``, ``acceleration``, ``torque_jump``).
+    objectives : tuple of str
+        The objectives it minimises.
+    sets : tuple of str
+        The feasible sets it returns (``controllable``, ``reachable``); :attr:`optional_sets` may be skipped.
+    optional_sets : tuple of str
+        The sets an option can turn off (for speed): ``options(fastest=True)`` does.
+    requires : tuple of str
+        Options without a default, which the caller must give.
+    global_optimum : bool
+        Its result is the global optimum of the discrete problem (an SOCP), not a greedy one.
+    """
+
+    schemes: tuple[str, ...] = ("collocation", "interpolation", "midpoint")
+    friction: tuple[str, ...] = ("coulomb", "viscous")
+    limits: tuple[str, ...] = ("torque", "velocity", "acceleration")
+    objectives: tuple[str, ...] = ("time",)
+    sets: tuple[str, ...] = ()
+    optional_sets: tuple[str, ...] = ()
+    requires: tuple[str, ...] = ()
+    global_optimum: bool = False
+
+    def summary(self) -> str:
+        """One line for ``cvxtopp methods``."""
+        parts = [
+            f"schemes {'/'.join(self.schemes)}",
+            f"friction {'+'.join(self.friction)}",
+            f"limits {'+'.join(self.limits)}",
+            f"objective {'+'.join(self.objectives)}",
+        ]
+        if self.sets:
+            parts.append(f"returns {'+'.join(self.sets)} sets")
+        if self.requires:
+            parts.append(f"requires {', '.join(self.requires)}")
+        parts.append("global optimum" if self.global_optimum else "greedy passes")
+        return "; ".join(parts)
+
+
+@dataclass(frozen=True)
+class MethodSpec:
+    """A registered method.
+
+    Attributes
+    ----------
+    name : str
+    description : str
+        One line.
+    run : callable
+        ``run(problem, solver, options, settings) -> Result`` with validated ``options`` and ``settings``.
+    options : type
+        Its frozen options dataclass.
+    capabilities : Capabilities
+    solvers : callable
+        ``solvers() -> tuple of str``: the installed solver names it accepts, its default first.
+    """
+
+    name: str
+    description: str
+    run: Runner
+    options: type
+    capabilities: Capabilities
+    solvers: Callable[[], tuple[str, ...]]
+
+    def option_names(self) -> tuple[str, ...]:
+        """The names its options dataclass accepts."""
+        return tuple(f.name for f in fields(self.options))
+
+    def make_options(self, given: object = None, fastest: bool = False) -> object:
+        """The options from an instance, a mapping or None; ``fastest`` turns the optional sets off."""
+        if fastest and not isinstance(given, self.options):
+            given = {**{name: False for name in self.capabilities.optional_sets}, **dict(given or {})}  # type: ignore[call-overload]
+        return parse(self.options, given, f"option of {self.name}")  # type: ignore[arg-type]
+
+    def make_settings(self, given: SolverSettings | Mapping[str, object] | None, solver: str | None) -> SolverSettings:
+        """The solver settings from an instance, a mapping or None, checked against ``solver``."""
+        settings = parse(SolverSettings, given, "solver setting")
+        check_solver_options(settings, solver or self.solvers()[0])
+        return settings
+
+
+_REGISTRY: dict[str, MethodSpec] = {}
+
+
+def register(spec: MethodSpec) -> MethodSpec:
+    """Add ``spec`` to the registry (a formulation module does this at import)."""
+    _REGISTRY[spec.name] = spec
+    return spec
+
+
+def get_method(name: str) -> MethodSpec:
+    """The method registered as ``name``; an unknown name lists the valid ones."""
+    try:
+        return _REGISTRY[name]
+    except KeyError:
+        raise InvalidInputError("method", name, f"unknown method; valid: {', '.join(sorted(_REGISTRY))}") from None
+
+
+def methods() -> dict[str, MethodSpec]:
+    """Every registered method by name, sorted."""
+    return dict(sorted(_REGISTRY.items()))
+
+
+def available_methods() -> dict[str, str]:
+    """Registered method names → one-line descriptions."""
+    return {name: spec.description for name, spec in methods().items()}
