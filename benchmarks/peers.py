@@ -135,7 +135,7 @@ def run_toppra(robot: ct.Robot, path: ct.JointPath, N: int, scheme: str = "collo
     return Run(seconds, _duration(grid, np.asarray(sd, dtype=float) ** 2), "ok")
 
 
-def _copp_robot(robot: ct.Robot, path: ct.JointPath, grid: np.ndarray):  # noqa: ANN202
+def _copp_robot(robot: ct.Robot, path: ct.JointPath, grid: np.ndarray):
     import copp_py as copp
 
     model, data = robot.model, robot.model.createData()
@@ -250,7 +250,7 @@ def measure(grids: list[int], repeats: int, skip: dict[str, int]) -> tuple[dict,
             gc.collect()
             try:
                 run = found[name](robot, path, N)
-            except Exception as exc:  # noqa: BLE001 - a peer failure is a row, not a crash
+            except Exception as exc:  # a peer failure is a row, not a crash
                 notes.append(f"{name} at N={N}: {type(exc).__name__}: {exc}")
                 failed.add((name, N))
                 continue
@@ -423,7 +423,7 @@ def main(argv: list[str] | None = None) -> int:
     skip = {**DEFAULT_MAX_N, **{k: int(v) for k, v in (item.rsplit("=", 1) for item in args.max_n)}}
     table, notes, robot = measure(args.grids, args.repeats, skip)
     target = report(table, args.grids, args.repeats, notes, robot, args.out)
-    print(target)  # noqa: T201 - a script, not the library
+    print(target)  # a script, not the library
     return 0
 
 

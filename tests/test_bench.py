@@ -3,6 +3,7 @@ killed runs reload, parallel = serial, peers vs our toppra-lp, the maximum veloc
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import signal
@@ -288,11 +289,14 @@ def test_benchmark_files_equal_the_builtin_suites(name: str) -> None:
 
 
 def test_missing_extras_are_skipped_with_one_line_notices(tmp_path: Path, monkeypatch) -> None:
-    monkeypatch.setattr(runner, "_importable", lambda module: False)  # neither toppra nor copp-py
-    monkeypatch.setattr(suites, "_erd_root", lambda: None)  # no example-robot-data
+    for module in {module for module, _ in runner.PEERS.values()}:
+        monkeypatch.setitem(sys.modules, module, None)  # neither toppra nor copp-py imports
+    caps = dataclasses.replace(runner.capabilities(), erd_root=None)  # and no example-robot-data
+    assert caps.peers == ()
     circle = _tiny().scenarios[0]
     ur5 = suites.Scenario("ur5-s1", "erd:ur5", "random:1", grids=(40,), smoothers=("none",), solvers=("CLARABEL",))
-    frame, notices = runner.run_suite(suites.Suite("x", (circle, ur5)), tmp_path, progress=False, warm=False)
+    suite = suites.Suite("x", (circle, ur5))
+    frame, notices = runner.run_suite(suite, tmp_path, progress=False, warm=False, caps=caps)
     assert set(frame["scenario"]) == {"circle"} and not frame["external"].any()
     assert any(n.startswith("skipped scenario ur5-s1: example-robot-data is not installed") for n in notices)
     for peer in runner.PEERS:

@@ -34,7 +34,7 @@ def test_the_iterates_fall_to_the_true_optimum() -> None:
 
 def test_the_cap_is_reported() -> None:
     out = convex_concave(np.array([4.0]), _sqrt_program, tol=1e-15, max_iter=3)
-    assert out.stop == "cap" and len(out.history) == 3 and "cap (3)" in out.notes[-1]
+    assert out.stop == "cap" and len(out.history) == 3 and out.best is not None
 
 
 def test_an_infeasible_first_point_is_lowered_then_refused() -> None:
@@ -48,7 +48,7 @@ def test_an_infeasible_first_point_is_lowered_then_refused() -> None:
 
     out = convex_concave(np.array([64.0]), step, tol=1e-12, max_iter=50)
     assert out.lowered == 3 and calls[:4] == [64.0, 16.0, 4.0, 1.0]  # ÷4 each time
-    assert out.stop == "converged" and "(stage 3)" in out.notes[0]
+    assert out.stop == "converged" and out.lowered_at == (3, 3, 3)  # the stage each InfeasibleError named
     with pytest.raises(InfeasibleError):
         convex_concave(np.array([64.0]), step, tol=1e-12, max_iter=50, lowerings=2)
     with pytest.raises(SolverError):  # a solver failure of the first iterate is not lowered
@@ -84,7 +84,7 @@ def test_a_rise_stops_and_infeasible_iterates_are_never_returned() -> None:
     out = convex_concave(np.array([1.0]), step, tol=1e-9, max_iter=50)
     assert out.history == (3.0, 2.0, 1.5, 1.7) and out.stop == "rose"
     assert out.best is not None and out.best.duration == 1.5
-    assert any("discarded" in note for note in out.notes)
+    assert out.discarded == (2,)  # the infeasible iterate is recorded as discarded
 
 
 def test_socp_toppra_and_the_smoother_use_the_one_loop() -> None:

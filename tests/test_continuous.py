@@ -114,7 +114,7 @@ def test_collocation_is_marked_grid_only_and_shorter() -> None:
     circle = ct.JointPath.two_link_circle()
     colloc = ct.solve(ct.Problem(ct.Robot.two_link(), circle, 300, scheme="collocation"), "socp")
     assert colloc.status == "optimal" and colloc.feasibility == "grid-only"
-    assert colloc.continuous_excess > 1e-3 and any("grid-feasible only" in n for n in colloc.notes)
+    assert colloc.continuous_excess > 1e-3 and colloc.exchange_rounds == 0  # checked, not exchanged
     certified = ct.solve(ct.Problem(ct.Robot.two_link(), circle, 300), "socp")
     assert certified.feasibility == "certified"
     assert colloc.duration < certified.duration

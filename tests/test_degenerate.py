@@ -17,7 +17,7 @@ import pytest
 
 import cvxtopp as ct
 from cvxtopp import metrics
-from cvxtopp.scaling import stalled_points
+from cvxtopp.scaling import StalledProfileWarning, stalled_points
 
 from . import tolerances as tol
 
@@ -245,7 +245,8 @@ def test_cusp_matches_toppra(grid: int, method: str) -> None:
     if method == "toppra-lp":
         # the plain greedy pass (toppra's too) stops the robot at the cusp, where every m_j = M q′ is 0; the
         # default re-runs it inside the trimmed targets and passes the cusp at speed, as the SOCP does
-        plain = verified(problem, ct.solve(problem, method, reachable=False, trim=False))
+        with pytest.warns(StalledProfileWarning):
+            plain = verified(problem, ct.solve(problem, method, reachable=False, trim=False))
         assert plain.duration == pytest.approx(reference, rel=tol.CUSP_ORACLE_REL)
         assert not stalled_points(result.profile.b, result.controllable).size
         assert result.duration < plain.duration

@@ -6,7 +6,6 @@ for unknown names, lists the valid ones). Infeasibility is checked against pinoc
 
 from __future__ import annotations
 
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -426,13 +425,11 @@ def test_failed_stage_status_carries_the_stage(small_problem: ct.Problem) -> Non
 
 def test_almost_solved_is_inaccurate_with_warning(small_problem: ct.Problem) -> None:
     """Tolerances no solver can meet: Clarabel ends "AlmostSolved" → status "inaccurate" and a warning."""
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        hard = {"tol_feas": 1e-16, "tol_gap_abs": 1e-16, "tol_gap_rel": 1e-16, "max_iter": 60}
+    hard = {"tol_feas": 1e-16, "tol_gap_abs": 1e-16, "tol_gap_rel": 1e-16, "max_iter": 60}
+    with pytest.warns(InaccurateWarning):
         result = ct.solve(small_problem, "socp", settings={"solver_options": hard})
     assert result.status == "inaccurate"
     assert result.solver_status == "AlmostSolved"
-    assert any(issubclass(w.category, InaccurateWarning) for w in caught)
 
 
 # ---------------------------------------------------------------------------------------------- docs

@@ -206,6 +206,5 @@ def test_a_limit_breaking_solver_result_is_never_optimal(two_link, circle) -> No
     with pytest.warns(UserWarning):
         result = ct.solve(problem, "socp", solver="SCS")
     violation = metrics.grid_violation(problem, result.profile)
+    assert result.grid_violation == violation  # the re-check is recorded
     assert result.status == "inaccurate" or violation <= tol.GRID_VIOLATION
-    if violation > tol.GRID_VIOLATION:
-        assert any("exceeds a limit" in note for note in result.notes)

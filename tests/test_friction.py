@@ -151,7 +151,7 @@ def test_arm6_durations_monotone_and_feasible(arm6_cases, seed: int) -> None:
         assert recheck_torques(problem, results[method].s, results[method].sd) <= tol.FRICTION_RECHECK_REL
 
 
-def _all_cases(two_link_cases, arm6_cases):  # noqa: ANN202
+def _all_cases(two_link_cases, arm6_cases):
     for scheme in ("collocation", "midpoint"):
         yield f"two-link/{scheme}", two_link_cases(scheme, "viscous")
     for friction in ("none", "coulomb"):
@@ -297,7 +297,7 @@ def test_socp_friction_iterations_count_every_solve(monkeypatch, two_link, circl
     for cls in (base.CvxpySolve, socp_direct.DirectClarabelSocp):
         original = cls.solve
 
-        def recording(self, _original=original):  # noqa: ANN001, ANN202
+        def recording(self, _original=original):
             out = _original(self)
             outcomes.append(out)
             return out
@@ -335,7 +335,7 @@ def test_socp_keeps_the_best_iterate_when_a_later_solve_fails(two_link, circle, 
     calls = {"n": 0}
     original = socp_module.SocpModel.solve_once
 
-    def flaky(self, method):  # noqa: ANN001, ANN202
+    def flaky(self, method):
         if self.alpha is not None:  # the tangent model (not the Coulomb-only start)
             calls["n"] += 1
             if calls["n"] == 3:

@@ -35,11 +35,11 @@ def socp(stalling: ct.Problem) -> ct.Result:
 
 def test_the_plain_greedy_pass_stalls_there(stalling: ct.Problem, socp: ct.Result) -> None:
     """The case is real: the plain pass stops at three interior points and is 0.8 % slower than the SOCP."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", StalledProfileWarning)
+    with pytest.warns(StalledProfileWarning):
         plain = ct.solve(stalling, "toppra-lp", solver="exact", trim=False)
     stops = stalled_points(plain.profile.b, plain.controllable)
     assert np.allclose(stalling.s[stops], [0.13, 0.422, 0.882])
+    assert plain.stalls == tuple(stalling.s[stops])  # the stops are recorded
     assert plain.duration > socp.duration * (1 + 5e-3)
 
 
@@ -53,12 +53,13 @@ def test_toppra_lp_does_not_stall_and_matches_socp(stalling: ct.Problem, socp: c
     assert not stalled_points(b, result.controllable).size
     where = np.searchsorted(stalling.s, [0.13, 0.422, 0.882])  # the plain pass's stops: now within 2 % of the SOCP's b
     assert (b[where] >= 0.97 * socp.profile.b[where]).all()
-    assert not any("stops (ṡ ≈ 0)" in note for note in result.notes)
+    assert result.stalls == ()
     assert metrics.grid_violation(stalling, result.profile) <= tol.GRID_VIOLATION
     assert socp.duration <= result.duration * (1 + tol.SOCP_LE_RA_REL)
     assert result.duration <= socp.duration * (1 + tol.STALL_SOCP_REL)
     # the controllable sets reported are still the true ones (the targets are subsets of them)
-    plain = ct.solve(stalling, "toppra-lp", solver=solver, trim=False, reachable=False)
+    with pytest.warns(StalledProfileWarning):  # the plain pass stops (the test above)
+        plain = ct.solve(stalling, "toppra-lp", solver=solver, trim=False, reachable=False)
     assert np.array_equal(result.controllable, plain.controllable)
 
 

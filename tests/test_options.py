@@ -78,6 +78,13 @@ def test_options_accept_an_instance_a_mapping_and_keywords(small: ct.Problem) ->
     assert ct.solve(small, "smooth-socp", options=SmoothSocpOptions(max_jump=0.2)).settings["max_jump"] == 0.2
 
 
+def test_options_that_are_no_mapping_are_refused(small: ct.Problem) -> None:
+    with pytest.raises(ct.InvalidInputError, match="expected ToppraOptions or a mapping"):
+        ct.solve(small, "toppra-lp", options=[("reachable", False)], trim=True)
+    with pytest.raises(ct.InvalidInputError, match="expected SocpOptions or a mapping"):
+        ct.solve(small, "socp", options=3)
+
+
 def test_a_required_option_is_asked_for(small: ct.Problem) -> None:
     with pytest.raises(ct.InvalidInputError, match="needs max_jump"):
         ct.solve(small, "smooth-socp")
@@ -105,7 +112,7 @@ def test_every_method_declares_its_capabilities() -> None:
         assert set(caps.requires) <= set(spec.option_names())
         assert set(caps.optional_sets) <= set(caps.sets)
         assert spec.solvers(), name
-        assert dataclasses.is_dataclass(spec.options) and spec.options.__dataclass_params__.frozen  # type: ignore[attr-defined]
+        assert dataclasses.is_dataclass(spec.options) and spec.options.__dataclass_params__.frozen  # type: ignore[attr-defined]  # not in typeshed's DataclassInstance
         fastest = spec.make_options(REQUIRED.get(name), fastest=True)
         for flag in caps.optional_sets:
             assert getattr(fastest, flag) is False

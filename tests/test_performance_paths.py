@@ -353,7 +353,7 @@ def test_retried_forward_steps_count_in_iterations_and_time(monkeypatch, circle1
     original = toppra_stages.CvxpyStageSolver.lp1
     failed = SolveOutcome("infeasible", "PrimalInfeasible", 1000, 5.0)
 
-    def lp1(self, k, x, tlo, thi, relax=0.0):  # noqa: ANN001, ANN202 - the stage-solver signature
+    def lp1(self, k, x, tlo, thi, relax=0.0):  # the stage-solver signature
         if k == 40 and relax == 0.0:
             return float("nan"), failed  # one failed first attempt, retried with relax = 1e-10
         return original(self, k, x, tlo, thi, relax)
@@ -363,7 +363,7 @@ def test_retried_forward_steps_count_in_iterations_and_time(monkeypatch, circle1
     assert result.duration == pytest.approx(reference.duration, rel=tol.FAST_PATH_DURATION_REL)
     assert result.iterations >= reference.iterations - 20 + failed.iterations  # retry: ~ as many as the original
     assert result.timings.solve_s >= failed.seconds
-    assert any("widened" in note for note in result.notes)
+    assert result.rows_widened > 0.0 and reference.rows_widened == 0.0
 
 
 def test_exact_backend_under_friction_passes(two_link, circle) -> None:
@@ -443,11 +443,10 @@ def test_split_solve_is_certified_against_the_cvxpy_optimum(arm6_split, arm6_spl
     assert whole.solve().raw_status == "Solved" and whole.attempts == ["direct:Solved"]
     assert out.iterations > whole.solve().iterations  # the spans' iterations add up
     result = ct.solve(problem, "socp", settings={"socp_split_stages": SPANS.stages})
-    assert any("spans; certified" in note for note in result.notes)
+    assert result.split_spans >= 2 and abs(result.split_gap) <= SPANS.gap  # solved in spans, certified
     off = ct.solve(problem, "socp", settings={"socp_split": False})
-    assert not any("spans" in note for note in off.notes) and off.duration == pytest.approx(
-        result.duration, rel=tol.FAST_PATH_DURATION_REL
-    )
+    assert off.split_spans == 0 and np.isnan(off.split_gap)
+    assert off.duration == pytest.approx(result.duration, rel=tol.FAST_PATH_DURATION_REL)
 
 
 @needs_split

@@ -11,7 +11,8 @@ random cubic-spline path, and a random scheme and grid (N = 40…100). Propertie
   (normalised by τmax, to RNEA_MODEL);
 * smoothing never increases the grid violation (beyond GRID_VIOLATION).
 
-The default run has 25 examples (derandomised, so CI is reproducible); ``-m slow`` runs 300 more.
+The random chains run with ``-m slow`` (≈ 75 s): 25 examples, derandomised so that a run is reproducible, and
+300 more drawn afresh; the default run keeps the regression case and the chain builder's check.
 """
 
 from __future__ import annotations
@@ -103,9 +104,9 @@ def rnea_at_points(problem: ct.Problem, profile: ct.Profile) -> np.ndarray:
 
 
 def never_silently_absurd(socp: ct.Result, ra: ct.Result) -> None:
-    """toppra-lp far above the SOCP optimum on the same grid must come with the stall note (never silent)."""
+    """toppra-lp far above the SOCP optimum on the same grid must come with its stops (Result.stalls)."""
     if ra.duration > (1 + tol.GREEDY_GAP_FLAG) * socp.duration:
-        assert any("stops (ṡ ≈ 0)" in note for note in ra.notes), (ra.duration, socp.duration)
+        assert ra.stalls, (ra.duration, socp.duration)
 
 
 def check(chain: Chain, *, smooth_greedy: bool = False) -> None:
@@ -150,6 +151,7 @@ COMMON = {
 }
 
 
+@pytest.mark.slow
 @settings(max_examples=25, derandomize=True, **COMMON)
 @given(chain=chains())
 def test_random_chains(chain: Chain) -> None:
@@ -192,18 +194,20 @@ STALLING = Chain(
 
 
 def test_greedy_stall_is_never_silent() -> None:
-    """The regression case: the properties hold, and an absurd greedy duration carries a note and a warning."""
+    """The regression case: the properties hold, and an absurd greedy duration carries the stops and a warning."""
     from cvxtopp.scaling import StalledProfileWarning
 
     check(STALLING)
     problem = build_problem(STALLING)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        ra = ct.solve(problem, "toppra-lp", reachable=False)
+    ra = ct.solve(problem, "toppra-lp", reachable=False)
     socp = ct.solve(problem, "socp")
     never_silently_absurd(socp, ra)
-    if ra.duration > (1 + tol.GREEDY_GAP_FLAG) * socp.duration:
-        assert any(issubclass(w.category, StalledProfileWarning) for w in caught)
+    # the plain greedy pass (no trimmed targets) still stops there: 9.6e6 s, flagged
+    with pytest.warns(StalledProfileWarning):
+        plain = ct.solve(problem, "toppra-lp", reachable=False, trim=False)
+    assert plain.duration > (1 + tol.GREEDY_GAP_FLAG) * socp.duration
+    never_silently_absurd(socp, plain)
+    assert any(s == pytest.approx(44 / 45, rel=1e-12) for s in plain.stalls)  # the stop at s = 44/45
 
 
 def test_builder_matches_pinocchio_mass_matrix() -> None:

@@ -178,8 +178,8 @@ def test_seed_smoothers_safe_short_and_continuous(seed_problem, seed_results) ->
         # the whole profile, the kink at s≈0.088 included (step 6 re-solves it), not only the switches
         assert metrics.torque_jump(seed_problem, res.profile) <= tol.SMOOTH_JUMP_MAX
         assert res.timings.solve_s == base.timings.solve_s and res.timings.smoothing_s > 0
-        assert any("switch(es) found" in n for n in res.notes)
-        assert any("a kink of s̈" in n for n in res.notes)
+        assert res.switches >= 1 and res.switches_curved + res.switches_resolved >= 1
+        assert res.jumps_resolved >= 1  # step 6 re-solved what was left, the kink of s̈ near s≈0.088
 
 
 def test_seed_duration_order(seed_results) -> None:
@@ -253,7 +253,7 @@ def test_no_switch_returns_profile_unchanged(seed_problem) -> None:
     out = smooth(res, "improved-bezier")
     assert out is not res and out.smoother == "improved-bezier"
     assert np.array_equal(out.profile.b, prof.b)
-    assert any("no switch" in n for n in out.notes)
+    assert out.switches == 0
 
 
 @pytest.mark.parametrize("end", ["sd_start", "sd_end"])
@@ -272,12 +272,12 @@ def test_switch_near_a_path_end(end: str) -> None:
         assert metrics.grid_violation(pb, res.profile) <= tol.GRID_VIOLATION
         assert metrics.torque_jump(pb, res.profile) <= tol.SMOOTH_JUMP_MAX
         assert 0 < res.duration / base.duration - 1 <= tol.SMOOTH_PENALTY_MAX
-        assert any("re-solved locally" in n for n in res.notes)  # the repair is recorded
+        assert res.switches == 1 and res.switches_resolved + res.jumps_resolved >= 1  # the repair is recorded
         # the curve alone (no local re-solve) on a side of 6 points: admissible, a tenth of the jump
         curve_only = smooth(base, name, local_resolve=False)
         assert metrics.grid_violation(pb, curve_only.profile) <= tol.GRID_VIOLATION
         assert metrics.torque_jump(pb, curve_only.profile) <= 0.11 * metrics.torque_jump(pb, base.profile)
-        assert any("1 smoothed by the curve" in n for n in curve_only.notes)
+        assert (curve_only.switches, curve_only.switches_curved, curve_only.jumps_resolved) == (1, 1, 0)
 
 
 def test_close_switches() -> None:
@@ -298,10 +298,10 @@ def test_close_switches() -> None:
         out = smooth(res, name)
         assert metrics.grid_violation(pb, out.profile) <= tol.GRID_VIOLATION
         assert metrics.torque_jump(pb, out.profile) <= tol.SMOOTH_JUMP_MAX
-        assert any("3 switch(es) found" in note for note in out.notes)
+        assert out.switches == 3
         # the curves alone: one per switch, the notch's included, admissible and 7x smoother
         curve_only = smooth(res, name, local_resolve=False)
-        assert any("3 smoothed by the curve" in note for note in curve_only.notes)
+        assert (curve_only.switches, curve_only.switches_curved) == (3, 3)
         assert metrics.grid_violation(pb, curve_only.profile) <= tol.GRID_VIOLATION
         assert metrics.torque_jump(pb, curve_only.profile) <= jump0 / 7
 
@@ -317,7 +317,7 @@ def test_smoothing_with_viscous_friction(method: str) -> None:
     out = smooth(base, "improved-bezier")
     assert metrics.grid_violation(pb, out.profile) <= tol.GRID_VIOLATION
     assert metrics.torque_jump(pb, out.profile) < 0.5 * metrics.torque_jump(pb, base.profile)
-    assert any("re-solved locally" in n for n in out.notes)
+    assert out.switches_resolved + out.jumps_resolved >= 1  # the local re-solves ran
 
 
 @pytest.mark.slow

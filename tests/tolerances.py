@@ -66,7 +66,7 @@ SMOOTH_JUMP_MAX = 0.1
 #: smooth-socp at δ = improved-bezier's jump: its optimum ≤ the smoothed profile's duration (a feasible point
 #: of the same SOCP) up to Clarabel's accuracy, and its own jump ≤ δ up to the same slack, relative.
 SMOOTH_SOCP_REL = 1e-6
-#: property tests: a toppra-lp duration more than this far above the SOCP's (same grid) must carry the stall note.
+#: property tests: a toppra-lp duration more than this far above the SOCP's (same grid) must carry Result.stalls.
 GREEDY_GAP_FLAG = 0.5
 
 #: a certified result's largest excess of any limit between grid points (cvxtopp.feasibility.CONTINUOUS_LIMIT)

@@ -7,8 +7,10 @@ import logging
 import warnings
 from collections.abc import Mapping
 from dataclasses import replace
+from typing import cast
 
 from .certify import certified_solve, checked
+from .errors import InvalidInputError
 from .formulations import SolverSettings, available_methods, get_method
 from .formulations.base import InaccurateWarning
 from .metrics import grid_violation
@@ -72,17 +74,20 @@ def solve(
     -------
     Result
         Never ``None``: failures raise :class:`~cvxtopp.errors.CvxtoppError` subclasses. Every result is
-        re-checked against the limits at the constraint points; one that exceeds them by more than
-        :data:`GRID_VIOLATION_LIMIT` (e.g. from a first-order solver) is marked ``"inaccurate"`` with a note
-        and an :class:`~cvxtopp.formulations.base.InaccurateWarning`, whatever the solver said.
+        re-checked against the limits at the constraint points (``Result.grid_violation``); one that exceeds
+        them by more than :data:`GRID_VIOLATION_LIMIT` (e.g. from a first-order solver) is marked
+        ``"inaccurate"`` with a note and an :class:`~cvxtopp.formulations.base.InaccurateWarning`, whatever the
+        solver said.
     """
     from .scaling import solve_normalised  # solves on s/λ with max|q′| = 1 when that is better conditioned
 
     spec = get_method(method)
     if option_values:
         if isinstance(options, spec.options):
-            options = dataclasses.asdict(options)  # type: ignore[call-overload]
-        options = {**dict(options or {}), **option_values}  # type: ignore[call-overload]
+            options = dataclasses.asdict(options)
+        elif options is not None and not isinstance(options, Mapping):
+            raise InvalidInputError("options", options, f"expected {spec.options.__name__} or a mapping")
+        options = {**dict(cast("Mapping[str, object]", options or {})), **option_values}
     opts = spec.make_options(options)
     solver_settings = spec.make_settings(settings, solver)
 
@@ -93,6 +98,7 @@ def solve(
         certify = problem.scheme == "interpolation"
     result = certified_solve(problem, run, refine=refine) if certify else checked(run(problem))
     violation = grid_violation(result.problem, result.profile)
+    result = replace(result, grid_violation=violation)
     if violation > GRID_VIOLATION_LIMIT:
         msg = (
             f"{result.method}/{result.solver}: the profile exceeds a limit by {violation:.3g} (relative to the"

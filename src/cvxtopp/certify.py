@@ -22,7 +22,7 @@ import time
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TypeVar
+from typing import Generic, TypeVar
 
 import numpy as np
 
@@ -131,7 +131,7 @@ def exchange_points(check: ContinuousCheck) -> InteriorPoints:
 
 
 @dataclass(frozen=True, eq=False)
-class Exchange:
+class Exchange(Generic[T]):
     """What :func:`exchange` ends with.
 
     Attributes
@@ -151,7 +151,7 @@ class Exchange:
     """
 
     problem: Problem
-    value: object
+    value: T
     check: ContinuousCheck
     rounds: int
     history: tuple[float, ...]
@@ -217,7 +217,7 @@ def exchange(
     profile_of: Callable[[T], Profile],
     max_rounds: int = MAX_ROUNDS,
     refine: bool = False,
-) -> Exchange:
+) -> Exchange[T]:
     """Call ``produce`` on ``problem``, then on it with :func:`exchange_points` added, until certified.
 
     Parameters

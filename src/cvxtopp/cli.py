@@ -15,10 +15,15 @@ import traceback
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, NoReturn
 
 import numpy as np
 
 from .errors import CvxtoppError, InvalidInputError
+
+if TYPE_CHECKING:
+    from .path import JointPath
+    from .robot import Robot
 
 log = logging.getLogger(__name__)
 
@@ -65,7 +70,7 @@ def parse_limits(field: str, text: str | None, current: np.ndarray) -> np.ndarra
     return parse_vector(field, text, current.shape[0])
 
 
-def build_robot(spec: str):  # noqa: ANN201 - returns Robot
+def build_robot(spec: str) -> Robot:
     """Robot from a ``--robot`` spec: ``two-link``, ``arm6`` or ``urdf:PATH``."""
     from .robot import Robot
 
@@ -78,14 +83,14 @@ def build_robot(spec: str):  # noqa: ANN201 - returns Robot
     raise InvalidInputError("robot", spec, f"unknown robot; valid: {', '.join(ROBOTS)}")
 
 
-def build_path(spec: str, robot):  # noqa: ANN001, ANN201
+def build_path(spec: str, robot: Robot) -> JointPath:
     """JointPath from a ``--path`` spec: ``circle``, ``waypoints:CSV`` or ``random:SEED``."""
     from .path import JointPath
 
     return JointPath.from_spec(spec, robot.dof)
 
 
-def apply_limit_options(robot, args: argparse.Namespace):  # noqa: ANN001, ANN201
+def apply_limit_options(robot: Robot, args: argparse.Namespace) -> Robot:
     """Apply --torque-scale / --coulomb / --viscous / --vel-limit / --acc-limit to ``robot``."""
     n = robot.dof
     if not (np.isfinite(args.torque_scale) and args.torque_scale > 0):
@@ -137,7 +142,7 @@ def _add_problem_options(p: argparse.ArgumentParser) -> None:
 class _OneLineParser(argparse.ArgumentParser):
     """argparse with the CLI's error contract: a bad option is one line on stderr and exit code 2."""
 
-    def error(self, message: str) -> None:  # type: ignore[override]
+    def error(self, message: str) -> NoReturn:
         self.exit(EXIT_INPUT, f"cvxtopp: error: {self.prog}: {message} (see {self.prog} --help)\n")
 
 
@@ -174,7 +179,7 @@ def make_parser() -> argparse.ArgumentParser:
     bench = sub.add_parser("bench", help="run a benchmark suite and write the report")
     bench.add_argument("--suite", default="default", help="default | quick | FILE")
     bench.add_argument("--out", default="reports", help="report folder (default reports/)")
-    bench.add_argument("--quick", action="store_true", help="the quick suite (a smoke test, < 2 min)")
+    bench.add_argument("--quick", action="store_true", help="the quick suite (a smoke test)")
     bench.add_argument("--peers", dest="peers", action="store_true", default=True, help="run peers if installed")
     bench.add_argument("--no-peers", dest="peers", action="store_false", help="skip peer tools")
     bench.add_argument("--jobs", type=int, default=1, help="parallel processes")

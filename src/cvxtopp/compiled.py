@@ -16,11 +16,11 @@ try:  # optional compiled kernels
 
     HAVE_NUMBA = True
     #: threads a parallel kernel uses (numba's, i.e. the cores unless NUMBA_NUM_THREADS says otherwise)
-    THREADS = int(_config.NUMBA_NUM_THREADS)
+    THREADS = int(_config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]  # numba.config sets NUMBA_* at import
 except ImportError:  # pragma: no cover - exercised only without numba
     HAVE_NUMBA = False
     THREADS = 1
-    prange = range
+    prange = range  # type: ignore[misc]  # range stands in for numba's prange class
 
 
 def jit(fn: Callable) -> Callable:

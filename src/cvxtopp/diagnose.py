@@ -30,6 +30,7 @@ stage LPs, which then describe the problem without viscous friction; the diagnos
 from __future__ import annotations
 
 import dataclasses
+import functools
 import logging
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -225,6 +226,7 @@ class _Stages:
         )
         if res.status != 0:  # cannot happen for a finite box; report what we can
             return float("inf"), -1, ""
+        assert res.x is not None  # status 0 comes with a solution
         # rows (2r) and the widened velocity bound; the bounds x ≥ 0 / x ∈ [xlo, xhi] are not limits
         duals = np.abs(np.asarray(res.ineqlin.marginals, dtype=float))[: 2 * r + (target is None)]
         i = int(np.argmax(duals))
@@ -276,26 +278,27 @@ def diagnose(problem: Problem, method: str = "", solver: str = "", status: str =
     stages = _Stages(problem)
     rows = problem.rows
     note = "viscous friction left out of the stage LPs" if rows.has_sqrt else ""
-    base = {
-        "sd_start": problem.sd_start,
-        "sd_end": problem.sd_end,
-        "note": note,
-        "method": method,
-        "solver": solver,
-        "status": status,
-    }
+    diagnosis = functools.partial(
+        Diagnosis,
+        sd_start=problem.sd_start,
+        sd_end=problem.sd_end,
+        note=note,
+        method=method,
+        solver=solver,
+        status=status,
+    )
     tol = FEASIBILITY_TOL
 
     def located(kind: str, k: int, xlo: float, xhi: float, target: tuple[float, float] | None = None) -> Diagnosis:
         t, joint, limit = stages.minimax(k, xlo, xhi, target)
         hold = _hold_excess(problem, k, joint) if limit == "torque" else 0.0
-        return Diagnosis(kind, k, float(problem.s[k]), joint, limit, t, hold, **base)  # type: ignore[arg-type]
+        return diagnosis(kind, k, float(problem.s[k]), joint, limit, t, hold)
 
     # 1–2. reachable sets from b_0; where they admit no step, is there any admissible pair at all?
     N = problem.N
     L = np.empty((N + 1, 2))
     L[0] = problem.b_start
-    still = ((rows.lo <= tol) & (rows.hi >= -tol)).all(axis=1)  # standing still admissible at stage k
+    still = np.asarray(((rows.lo <= tol) & (rows.hi >= -tol)).all(axis=1))  # standing still admissible at stage k
     for k in range(N):
         lo_k = stages.extreme(k, L[k, 0], L[k, 1], 1.0, "next")
         hi_k = stages.extreme(k, L[k, 0], L[k, 1], -1.0, "next")
@@ -309,7 +312,7 @@ def diagnose(problem: Problem, method: str = "", solver: str = "", status: str =
     b_end = problem.b_end
     scale = max(1.0, float(L[N, 1]))
     if L[N, 0] - tol * scale <= b_end <= L[N, 1] + tol * scale:
-        return Diagnosis("feasible", **base)  # type: ignore[arg-type]
+        return diagnosis("feasible")
 
     # 3. the end is not reachable: where K becomes empty (backward), else the first k with L_k ∩ K_k = ∅
     K = np.empty((N + 1, 2))
@@ -345,7 +348,10 @@ def _extreme_into(stages: _Stages, k: int, target: np.ndarray, sign: float) -> f
     res = linprog(
         np.array([0.0, sign]), A_ub=A, b_ub=b, bounds=[(None, None), (0.0, float(stages.x_up[k]))], method="highs"
     )
-    return float(res.x[1]) if res.status == 0 else None
+    if res.status != 0:
+        return None
+    assert res.x is not None  # status 0 comes with a solution
+    return float(res.x[1])
 
 
 def infeasible_error(problem: Problem, method: str, solver: str, status: str, stage: int = -1) -> CvxtoppError:

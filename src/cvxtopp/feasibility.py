@@ -131,7 +131,7 @@ def excess_at(problem: Problem, profile: Profile, stage: np.ndarray, theta: np.n
 
 
 @jit
-def _channel_excess(tau, dq, ddq, dqs, fc, kv, lower, upper, scale, conservative, acc, acc_lim, vel, vel_lim, out):  # noqa: ANN001
+def _channel_excess(tau, dq, ddq, dqs, fc, kv, lower, upper, scale, conservative, acc, acc_lim, vel, vel_lim, out):
     """:func:`_channel_excess_numpy`, compiled point by point."""
     P, n = tau.shape
     for k in range(P):
@@ -151,7 +151,7 @@ def _channel_excess(tau, dq, ddq, dqs, fc, kv, lower, upper, scale, conservative
 
 def _channel_excess_numpy(
     tau, dq, ddq, dqs, fc, kv, lower, upper, scale, conservative, acc, acc_lim, vel, vel_lim, out
-):  # noqa: ANN001
+):
     """Excess of every channel (torque with friction, acceleration, velocity) into ``out`` (P, C).
 
     Coulomb friction opposes the direction of motion, sign(q̇) = sign(q′) for ṡ ≥ 0 (also at rest, where the

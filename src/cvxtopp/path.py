@@ -9,6 +9,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 from scipy.interpolate import CubicSpline
@@ -117,7 +118,7 @@ class JointPath:
             raise InvalidInputError(
                 "s", (float(s[i]), float(s[i + 1])), f"must be strictly increasing (rows {i} and {i + 1})"
             )
-        bc = "not-a-knot" if s.shape[0] >= 4 else "natural"
+        bc: Literal["not-a-knot", "natural"] = "not-a-knot" if s.shape[0] >= 4 else "natural"
         spline = CubicSpline(s, q, axis=0, bc_type=bc)
         return cls(SplineEvaluator(spline), float(s[0]), float(s[-1]), q.shape[1], name, breakpoints=s[1:-1].copy())
 
@@ -269,7 +270,7 @@ class SplineEvaluator:
 
 
 @jit
-def _cubic_all(x, c, s, piece, q, dq, ddq):  # noqa: ANN001
+def _cubic_all(x, c, s, piece, q, dq, ddq):
     """A cubic piecewise polynomial and its first two derivatives, summed by ascending powers of (s − x_k) in
     the order of scipy's PPoly evaluation (the derivatives' coefficients 3c₀, 2c₁, c₂ and 6c₀, 2c₁), so the
     values equal :meth:`SplineEvaluator.__call__`'s."""

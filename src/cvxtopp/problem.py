@@ -508,16 +508,3 @@ class Problem:
         """b̂ at the constraint points from grid values b (N+1,), shape (N,)."""
         w0, w1 = self.weights
         return w0 * b[:-1] + w1 * b[1:]
-
-    def describe(self) -> dict[str, object]:
-        """Settings as plain values (for JSON and reports)."""
-        return {
-            "robot": self.robot.name,
-            "path": self.path.name,
-            "dof": self.robot.dof,
-            "grid": self.N,
-            "scheme": self.scheme,
-            "sd_start": self.sd_start,
-            "sd_end": self.sd_end,
-            "coulomb_convention": self.coulomb_convention,
-        }

@@ -160,6 +160,31 @@ class Result:
         when it did not run.
     friction_lowered : int
         How often its first linearisation point was lowered.
+    grid_violation : float
+        The largest relative excess of a limit at the constraint points, as :func:`cvxtopp.solve` re-checks
+        every result (one above :data:`cvxtopp.api.GRID_VIOLATION_LIMIT` is marked ``"inaccurate"``) and a
+        smoother its profile; NaN when not re-checked (a formulation's own result).
+    stalls : tuple of float
+        Path coordinates s of the interior grid points where the profile stops (ṡ ≈ 0) although its
+        controllable sets allow moving on (:func:`cvxtopp.scaling.flag_stalls`, which also warns); empty when
+        it does not.
+    rows_widened : float
+        The largest widening (normalised) of the rows that toppra-lp's forward pass needed at boundary states;
+        0 when none.
+    split_spans : int
+        The number of spans the direct Clarabel SOCP was solved in (:mod:`cvxtopp.formulations.socp_split`);
+        0 when it was solved as one problem.
+    split_gap : float
+        The split solve's certificate: (T − its dual lower bound)/T; NaN when not split.
+    switches : int
+        Switches of s̈ the smoother found (0 when not smoothed).
+    switches_curved : int
+        Of them, how many were smoothed by the Bezier curve.
+    switches_resolved : int
+        Of them, how many were re-solved locally by the smooth-SOCP (repair c).
+    jumps_resolved : int
+        Spans the smoother re-solved locally after the switches (step 6) for torque jumps left there, e.g. at a
+        kink of s̈.
     """
 
     problem: Problem
@@ -181,6 +206,15 @@ class Result:
     exchange_rounds: int = 0
     friction_stop: str = "none"
     friction_lowered: int = 0
+    grid_violation: float = float("nan")
+    stalls: tuple[float, ...] = ()
+    rows_widened: float = 0.0
+    split_spans: int = 0
+    split_gap: float = float("nan")
+    switches: int = 0
+    switches_curved: int = 0
+    switches_resolved: int = 0
+    jumps_resolved: int = 0
 
     def __post_init__(self) -> None:
         if self.status not in STATUSES:
@@ -212,9 +246,15 @@ class Result:
 
     def with_profile(self, profile: Profile, **changes: object) -> Result:
         """A copy with a new profile (used by smoothers); its dense check is the caller's to record, so the
-        copy is ``unchecked`` unless ``changes`` say otherwise (the old profile's certificate is not its)."""
-        unchecked = {"feasibility": "unchecked", "continuous_excess": float("nan"), "exchange_rounds": 0}
-        return replace(self, profile=profile, **{**unchecked, **changes})  # type: ignore[arg-type]
+        copy is ``unchecked`` (and its ``grid_violation`` NaN) unless ``changes`` say otherwise (the old profile's
+        certificate is not its)."""
+        unchecked = {
+            "feasibility": "unchecked",
+            "continuous_excess": float("nan"),
+            "exchange_rounds": 0,
+            "grid_violation": float("nan"),
+        }
+        return replace(self, profile=profile, **{**unchecked, **changes})  # type: ignore[arg-type]  # fields by name
 
     def trajectory(self, dt: float = 1e-3) -> Trajectory:
         """Time samples of the time law, with τ re-evaluated by pinocchio RNEA (see :mod:`cvxtopp.trajectory`)."""

@@ -49,7 +49,9 @@ def tree_model(model: pin.Model) -> TreeModel | None:
     if model.nq != model.nv:
         return None
     n = model.njoints - 1
-    out = {k: [] for k in ("parent", "rotation", "translation", "axis", "revolute", "mass", "lever", "inertia")}
+    out: dict[str, list[object]] = {
+        k: [] for k in ("parent", "rotation", "translation", "axis", "revolute", "mass", "lever", "inertia")
+    }
     for i in range(1, model.njoints):
         jm = model.joints[i]
         if jm.nv != 1 or jm.idx_v != i - 1:

@@ -150,10 +150,10 @@ class Robot:
             model=model,
             torque_lower=lo,
             torque_upper=hi,
-            coulomb=np.zeros(0) if coulomb is None else coulomb,
-            viscous=np.zeros(0) if viscous is None else viscous,
-            velocity_limits=np.zeros(0) if velocity_limits is None else velocity_limits,
-            acceleration_limits=np.zeros(0) if acceleration_limits is None else acceleration_limits,
+            coulomb=np.zeros(0) if coulomb is None else coulomb,  # type: ignore[arg-type]  # __post_init__ makes it an (n,) array
+            viscous=np.zeros(0) if viscous is None else viscous,  # type: ignore[arg-type]  # __post_init__ makes it an (n,) array
+            velocity_limits=np.zeros(0) if velocity_limits is None else velocity_limits,  # type: ignore[arg-type]  # __post_init__ makes it an (n,) array
+            acceleration_limits=np.zeros(0) if acceleration_limits is None else acceleration_limits,  # type: ignore[arg-type]  # __post_init__ makes it an (n,) array
             name=name,
         )
 
@@ -257,7 +257,7 @@ class Robot:
     def arm6(cls, **overrides: object) -> Robot:
         """The 6-DoF industrial arm that ships with cvxtopp (``data/arm6.urdf``, UR5-like geometry)."""
         urdf = Path(__file__).with_name("data") / "arm6.urdf"
-        return cls.from_urdf(urdf, name="arm6", **overrides)  # type: ignore[arg-type]
+        return cls.from_urdf(urdf, name="arm6", **overrides)
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -294,7 +294,7 @@ class Robot:
             if key not in fields:
                 raise InvalidInputError("with_limits", key, f"unknown field; valid: {sorted(fields)}")
             fields[key] = np.zeros(0) if value is None else value
-        return Robot(**fields)  # type: ignore[arg-type]
+        return Robot(**fields)
 
     def friction_torque(self, dq: np.ndarray) -> np.ndarray:
         """Friction torque f_c·sign(q̇) + K_v·q̇ for joint velocities ``dq`` of shape (..., n) [N·m]."""

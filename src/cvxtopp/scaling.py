@@ -210,7 +210,7 @@ def flag_stalls(result: Result) -> Result:
     grid the top of K_k can be reachable only with a control that lands on x_{k+1} = 0; the pass then stops
     the robot mid-path, which can make the duration much longer than the SOCP's on the same grid, even absurd
     (examples in docs/performance-notes.md). Such a profile satisfies every limit, so it is returned — but never
-    silently: a :class:`StalledProfileWarning` and a note name the grid points.
+    silently: a :class:`StalledProfileWarning` and a note name the grid points, and ``Result.stalls`` holds them.
     Results without controllable sets (the SOCP) are returned unchanged: a stop there is part of the optimum.
     """
     stalled = stalled_points(result.profile.b, np.asarray(result.controllable))
@@ -225,4 +225,4 @@ def flag_stalls(result: Result) -> Result:
     )
     log.warning(note)
     warnings.warn(note, StalledProfileWarning, stacklevel=3)
-    return dataclasses.replace(result, notes=(*result.notes, note))
+    return dataclasses.replace(result, notes=(*result.notes, note), stalls=tuple(float(s[k]) for k in stalled))

@@ -14,6 +14,7 @@ from dataclasses import asdict
 from datetime import datetime, timezone
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
+from typing import TypedDict
 
 from ..trajectory import atomic_write_text
 from .scenario import Scenario, Suite
@@ -21,9 +22,23 @@ from .suites import builtin_suites
 
 log = logging.getLogger(__name__)
 
-__all__ = ["RUN_INFO", "environment", "known_scenarios", "read_run_info", "write_run_info"]
+__all__ = ["RUN_INFO", "RunInfo", "environment", "known_scenarios", "read_run_info", "write_run_info"]
 
 RUN_INFO = "run_info.json"
+
+
+class RunInfo(TypedDict, total=False):
+    """The content of ``run_info.json`` as :func:`write_run_info` writes it (a file of an older run may lack keys)."""
+
+    suite: str
+    suite_description: str
+    suite_source: str
+    dt: float
+    wall_time_s: float
+    jobs: int
+    environment: dict[str, str]
+    notices: list[str]
+    scenarios: list[dict[str, object]]
 
 
 def _version(dist: str) -> str:
@@ -71,7 +86,7 @@ def environment() -> dict[str, str]:
         from ..formulations.base import conic_solvers
 
         env["CVXPY conic solvers"] = ", ".join(conic_solvers())
-    except Exception:  # noqa: BLE001 - informational only
+    except Exception:  # informational only
         pass
     env["python"] = platform.python_version()
     env["CPU"] = f"{_cpu()} ({os.cpu_count()} logical cores visible)"
@@ -105,7 +120,7 @@ def write_run_info(out: Path, suite: Suite, notices: list[str], *, wall_time_s: 
     Path
         The file written (atomically).
     """
-    info = {
+    info: RunInfo = {
         "suite": suite.name,
         "suite_description": suite.description,
         "suite_source": suite.source,
@@ -121,7 +136,7 @@ def write_run_info(out: Path, suite: Suite, notices: list[str], *, wall_time_s: 
     return path
 
 
-def read_run_info(folder: Path) -> dict[str, object]:
+def read_run_info(folder: Path) -> RunInfo:
     """The content of ``folder/run_info.json``; empty when the file is missing or not valid JSON (logged)."""
     path = folder / RUN_INFO
     if path.is_file():
@@ -132,7 +147,7 @@ def read_run_info(folder: Path) -> dict[str, object]:
     return {}
 
 
-def known_scenarios(info: dict[str, object]) -> dict[str, Scenario]:
+def known_scenarios(info: RunInfo) -> dict[str, Scenario]:
     """Scenario by name: those of the built-in suites, overridden by the ones recorded in ``info``.
 
     Parameters
@@ -144,10 +159,11 @@ def known_scenarios(info: dict[str, object]) -> dict[str, Scenario]:
     found: dict[str, Scenario] = {}
     for suite in builtin_suites().values():
         found.update({s.name: s for s in suite.scenarios})
-    for entry in info.get("scenarios", []):  # type: ignore[union-attr]
+    for entry in info.get("scenarios", []):
         try:
-            scn = Scenario(**{k: tuple(v) if isinstance(v, list) else v for k, v in dict(entry).items()})
+            fields = {k: tuple(v) if isinstance(v, list) else v for k, v in dict(entry).items()}
+            scn = Scenario(**fields)  # type: ignore[arg-type]  # a recorded Scenario; Scenario checks the values
             found[scn.name] = scn
-        except Exception as exc:  # noqa: BLE001 - a stale run_info must not stop the report
+        except Exception as exc:  # a stale run_info must not stop the report
             log.warning("run_info scenario ignored: %s", exc)
     return found

@@ -56,7 +56,7 @@ STYLE: dict[str, tuple[str, str, float]] = {
 }
 
 
-def pyplot():  # noqa: ANN201
+def pyplot():
     """matplotlib.pyplot on the Agg backend with the report's style."""
     import matplotlib
 
@@ -72,7 +72,7 @@ def _style(label: str) -> dict[str, object]:
     return {"color": colour, "linestyle": ls, "linewidth": lw}
 
 
-def save_figure(fig, path: str | Path) -> Path:  # noqa: ANN001
+def save_figure(fig, path: str | Path) -> Path:
     """Write the figure atomically (temporary file + rename) and close it."""
     import matplotlib.pyplot as plt
 
@@ -160,7 +160,7 @@ def plot_phase_plane(problem: Problem, curves: Mapping[str, Profile], path: str 
     return save_figure(fig, path)
 
 
-def _step(ax, prof: Profile, label: str) -> None:  # noqa: ANN001
+def _step(ax, prof: Profile, label: str) -> None:
     s = prof.s
     ax.step(s[:-1], prof.a, where="post", label=label, **_style(label))
 

@@ -183,7 +183,7 @@ def saved_smoothing_figures(problem: Problem, saved: SavedProfiles, folder: Path
         return []
     try:
         written = smoothing_figures(problem, original, bez, imp, folder)
-    except Exception as exc:  # noqa: BLE001 - a figure must not stop the report
+    except Exception as exc:  # a figure must not stop the report
         log.warning("smoothing figures failed: %s", exc)
         return []
     return [Path(p) for p in written or []]

@@ -61,7 +61,7 @@ def toppra_path(path: JointPath) -> toppra.interpolator.AbstractGeometricPath:
     import toppra.interpolator
 
     class _Wrapped(toppra.interpolator.AbstractGeometricPath):
-        def __call__(self, ss, order=0):  # noqa: ANN001, ANN204 - toppra's signature
+        def __call__(self, ss, order=0):  # toppra's signature
             scalar = np.ndim(ss) == 0
             out = path.evaluate(np.atleast_1d(np.asarray(ss, dtype=float)), order)
             return out[0] if scalar else out
@@ -105,7 +105,7 @@ def torque_constraint(
 
     model, data = robot.model, robot.model.createData()
 
-    def inv_dyn(q, v, a):  # noqa: ANN001, ANN202 - toppra's callback
+    def inv_dyn(q, v, a):  # toppra's callback
         return pin.rnea(model, data, np.asarray(q, float), np.asarray(v, float), np.asarray(a, float))
 
     return toppra.constraint.JointTorqueConstraint(
@@ -176,14 +176,14 @@ def _peer_toppra(problem: Problem, scheme: str = "collocation") -> tuple[np.ndar
     return np.asarray(sd, dtype=float) ** 2, code, build, solve, 0
 
 
-def _copp_robot(problem: Problem):  # noqa: ANN202 - returns copp_py.Robot
+def _copp_robot(problem: Problem):  # returns copp_py.Robot
     import copp_py as copp
     import pinocchio as pin
 
     robot = problem.robot
     model, data = robot.model, robot.model.createData()
 
-    def inv_dyn(q, dq, ddq):  # noqa: ANN001, ANN202
+    def inv_dyn(q, dq, ddq):
         return pin.rnea(model, data, np.asarray(q, float), np.asarray(dq, float), np.asarray(ddq, float))
 
     crobot = copp.Robot(robot.dof, inverse_dynamics=inv_dyn)
@@ -202,7 +202,8 @@ def _peer_copp_ra(problem: Problem) -> tuple[np.ndarray, str, float, float, int]
 
     t0 = time.perf_counter()
     crobot = _copp_robot(problem)
-    prob = copp.solver.topp2_ra.Problem(
+    # unused-ignore: without copp_py installed there is nothing to ignore
+    prob = copp.solver.topp2_ra.Problem(  # type: ignore[attr-defined, unused-ignore]  # stubs lack the re-export
         crobot.constraints, idx_s_interval=(0, problem.N), a_boundary=(problem.b_start, problem.b_end)
     )
     build = time.perf_counter() - t0
@@ -216,7 +217,8 @@ def _peer_copp_socp(problem: Problem) -> tuple[np.ndarray, str, float, float, in
 
     t0 = time.perf_counter()
     crobot = _copp_robot(problem)
-    prob = copp.solver.copp2_socp.Problem(
+    # unused-ignore: without copp_py installed there is nothing to ignore
+    prob = copp.solver.copp2_socp.Problem(  # type: ignore[attr-defined, unused-ignore]  # stubs lack the re-export
         crobot, [copp.objective.Time(1.0)], idx_s_interval=(0, problem.N), a_boundary=(problem.b_start, problem.b_end)
     )
     build = time.perf_counter() - t0

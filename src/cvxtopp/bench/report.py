@@ -25,7 +25,7 @@ import pandas as pd
 from ..problem import Problem
 from ..trajectory import atomic_write_text
 from . import figures_report as fr
-from .environment import RUN_INFO, environment, known_scenarios, read_run_info, write_run_info
+from .environment import RUN_INFO, RunInfo, environment, known_scenarios, read_run_info, write_run_info
 from .findings import feasibility_findings, findings
 from .results import COLUMNS, RESULTS_CSV, SavedProfiles, figure_unit, load_rows
 from .suites import build_path, build_robot
@@ -107,7 +107,7 @@ def rebuild_report(csv_path: str | Path, out: str | Path | None = None) -> Path:
     frame = load_rows(csv_path)
     info = read_run_info(src)
     figs = out / FIG_DIR
-    dt = float(info.get("dt", 1e-3))  # type: ignore[arg-type]
+    dt = float(info.get("dt", 1e-3))
 
     # raw CSV (normalised, atomic); the run's metadata travels with it
     atomic_write_text(out / RESULTS_CSV, frame[list(COLUMNS)].to_csv(index=False))
@@ -122,7 +122,7 @@ def rebuild_report(csv_path: str | Path, out: str | Path | None = None) -> Path:
 
 
 # ----------------------------------------------------------------------------- figures
-def _figure_problem(scn_name: str, saved: SavedProfiles, info: dict[str, object]) -> Problem | None:
+def _figure_problem(scn_name: str, saved: SavedProfiles, info: RunInfo) -> Problem | None:
     """The figure unit's problem, rebuilt from its scenario on the saved grid (None when that fails)."""
     scenarios = known_scenarios(info)
     if scn_name not in scenarios:
@@ -131,7 +131,7 @@ def _figure_problem(scn_name: str, saved: SavedProfiles, info: dict[str, object]
     try:
         robot = build_robot(scn)
         return Problem(robot, build_path(scn, robot), saved.s, scheme=scn.scheme)
-    except Exception as exc:  # noqa: BLE001 - figures only
+    except Exception as exc:  # figures only
         log.warning("could not rebuild scenario %s for the figures: %s", scn_name, exc)
         return None
 
@@ -144,9 +144,7 @@ _SMOOTHING_CAPTIONS = {
 }
 
 
-def _profile_figures(
-    frame: pd.DataFrame, info: dict[str, object], src: Path, figs: Path, dt: float
-) -> list[tuple[str, str]]:
+def _profile_figures(frame: pd.DataFrame, info: RunInfo, src: Path, figs: Path, dt: float) -> list[tuple[str, str]]:
     """(file, caption) of the figures drawn from the saved profiles of one unit (seed Figs. 6–12)."""
     unit = figure_unit(frame, src)
     if unit is None:
@@ -250,7 +248,7 @@ def _row_figures(frame: pd.DataFrame, tables: _Tables, figs: Path) -> list[tuple
 
 
 # ----------------------------------------------------------------------------- Markdown
-def _markdown(frame: pd.DataFrame, info: dict[str, object], tables: _Tables, figures: list[tuple[str, str]]) -> str:
+def _markdown(frame: pd.DataFrame, info: RunInfo, tables: _Tables, figures: list[tuple[str, str]]) -> str:
     lines: list[str] = []
     suite = info.get("suite", "unknown")
     lines += [f"# cvxtopp benchmark report — suite `{suite}`", ""]
@@ -270,8 +268,8 @@ def _markdown(frame: pd.DataFrame, info: dict[str, object], tables: _Tables, fig
         lines += [f"Run wall time: **{float(wall):.1f} s** with `--jobs {info.get('jobs', 1)}`; {len(frame)} rows.", ""]
     lines += ["## Environment", ""]
     env = info.get("environment") or environment()
-    lines += ["| item | value |", "|---|---|"] + [f"| {k} | {v} |" for k, v in dict(env).items()] + [""]  # type: ignore[arg-type]
-    notices = list(info.get("notices", []))  # type: ignore[call-overload]
+    lines += ["| item | value |", "|---|---|"] + [f"| {k} | {v} |" for k, v in dict(env).items()] + [""]
+    notices = list(info.get("notices", []))
     if notices:
         lines += ["Notices:", ""] + [f"- {n}" for n in notices] + [""]
 
@@ -352,7 +350,7 @@ def _markdown(frame: pd.DataFrame, info: dict[str, object], tables: _Tables, fig
         lines += ["## Failed runs", "", md_table(failures)]
 
     lines += ["## Results per scenario", ""]
-    scn_info = {d.get("name"): d for d in info.get("scenarios", [])}  # type: ignore[union-attr]
+    scn_info = {d.get("name"): d for d in info.get("scenarios", [])}
     for scn, unit in frame.groupby("scenario", sort=False):
         first = unit.iloc[0]
         desc = scn_info.get(scn, {}).get("description", "")

@@ -157,7 +157,7 @@ class RowWriter:
     def __init__(self, path: Path) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._fh = open(self.path, "w", newline="", encoding="utf-8")  # noqa: SIM115 - closed in close()
+        self._fh = open(self.path, "w", newline="", encoding="utf-8")  # closed in close()
         self._write(list(COLUMNS))
 
     def _write(self, values: list[object]) -> None:
@@ -223,7 +223,11 @@ def profile_file(scenario: Scenario, N: int) -> str:
 
 def save_profiles(out: Path, rel: str, arrays: dict[str, np.ndarray]) -> None:
     """Write ``arrays`` to ``out/rel`` as a compressed ``.npz``, atomically."""
-    atomic_write(out / rel, lambda tmp: np.savez_compressed(tmp, **arrays), suffix=".npz")
+
+    def write(tmp: Path) -> None:
+        np.savez_compressed(tmp, **arrays)  # type: ignore[arg-type]  # numpy's stub matches **arrays to allow_pickle
+
+    atomic_write(out / rel, write, suffix=".npz")
 
 
 class SavedProfiles:

@@ -28,7 +28,7 @@ import sys
 import time
 import traceback
 import warnings
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
@@ -45,7 +45,7 @@ from ..result import Result
 from .peers import PEERS, peer_result
 from .results import COLUMNS, FLOAT_COLUMNS, RESULTS_CSV, RowWriter, load_rows, one_line, profile_file, save_profiles
 from .scenario import Scenario, Suite
-from .suites import build_path, build_robot, missing_requirement
+from .suites import _erd_root, build_path, build_robot, missing_requirement
 
 if TYPE_CHECKING:
     from ..formulations import MethodSpec
@@ -72,13 +72,15 @@ __all__ = [
 # ----------------------------------------------------------------------------- capabilities
 @dataclass(frozen=True)
 class Capabilities:
-    """What is installed / registered in this process (decides which tasks are planned)."""
+    """What is installed / registered in this process (decides which tasks are planned); ``erd_root`` is the
+    ``robots`` folder of example-robot-data (None: not installed)."""
 
     smoothing: bool
     smooth_socp: bool
     exact_stage: bool
     conic_solvers: tuple[str, ...]
     peers: tuple[str, ...]
+    erd_root: Path | None = None
 
 
 def _importable(module: str) -> bool:
@@ -91,23 +93,19 @@ def _importable(module: str) -> bool:
 
 
 def capabilities(peers: bool = True) -> Capabilities:
-    """Detect the optional pieces: smoothers, smooth-socp, the exact stage solver, solvers and peers."""
+    """Detect the optional pieces: smoothers, smooth-socp, the exact stage solver, solvers, peers and
+    example-robot-data."""
     from ..formulations import get_method, methods
     from ..formulations.base import conic_solvers
 
-    try:
-        from ..smoothing import smooth  # noqa: F401
-
-        smoothing = True
-    except ImportError:
-        smoothing = False
     found = tuple(name for name, (module, _) in PEERS.items() if peers and _importable(module))
     return Capabilities(
-        smoothing=smoothing,
+        smoothing=True,  # cvxtopp.smoothing is part of the package
         smooth_socp="smooth-socp" in methods(),
         exact_stage="exact" in get_method("toppra-lp").solvers(),
         conic_solvers=tuple(conic_solvers()),
         peers=found,
+        erd_root=_erd_root(),
     )
 
 
@@ -220,7 +218,7 @@ def _fill(row: dict[str, object], result: Result, dt: float, socp_T: float) -> N
         notes=one_line(" | ".join(result.notes)),
     )
     if "max_jump" in result.settings:
-        row["max_jump"] = float(result.settings["max_jump"])  # type: ignore[arg-type]
+        row["max_jump"] = float(result.settings["max_jump"])  # type: ignore[arg-type]  # smooth-socp's float option
 
 
 def run_unit(
@@ -254,7 +252,7 @@ def run_unit(
         robot = build_robot(scenario)
         path = build_path(scenario, robot)
         problem = Problem(robot, path, N, scheme=scenario.scheme)
-    except Exception as exc:  # noqa: BLE001 - the failure becomes rows
+    except Exception as exc:  # the failure becomes rows
         for task in tasks:
             row = _base_row(scenario, None, N, task)
             row.update(status=_status_of(exc), error=one_line(f"{type(exc).__name__}: {exc}"))
@@ -281,10 +279,10 @@ def run_unit(
                     result = smooth(base, method=task.smoother)
                 else:
                     result = peer_result(problem, task.method)
-            note = row["notes"]
+            before = row["notes"]
             _fill(row, result, dt, socp_T)
-            if note:
-                row["notes"] = f"{note} | {row['notes']}" if row["notes"] else note
+            if before:
+                row["notes"] = f"{before} | {row['notes']}" if row["notes"] else before
             results[task.key] = result
             if task.key == "socp|none|CLARABEL":
                 socp_T = result.duration
@@ -294,7 +292,7 @@ def run_unit(
                 arrays[f"{task.key}::b"] = result.profile.b
                 arrays[f"{task.key}::a"] = result.profile.a
                 arrays[f"{task.key}::s"] = result.profile.s
-        except Exception as exc:  # noqa: BLE001 - a failure is a row, never an abort
+        except Exception as exc:  # a failure is a row, never an abort
             row.update(status=_status_of(exc), error=one_line(f"{type(exc).__name__}: {exc}"))
             log.debug("run failed: %s %s\n%s", scenario.name, task.key, traceback.format_exc())
         row["wall_time_s"] = time.perf_counter() - t0
@@ -310,11 +308,12 @@ def run_unit(
             arrays["sets::L"] = sets.reachable
             arrays["sets::b"] = sets.profile.b
             arrays["sets::s"] = sets.profile.s
-        except Exception as exc:  # noqa: BLE001 - figures only
+        except Exception as exc:  # figures only
             log.warning("%s N=%d: could not compute the reachable sets for the figure: %s", scenario.name, N, exc)
     if keep and arrays:
+        assert out is not None  # keep implies it
         arrays["s"] = problem.s
-        save_profiles(out, profile_file(scenario, N), arrays)  # type: ignore[arg-type]
+        save_profiles(out, profile_file(scenario, N), arrays)
     return rows
 
 
@@ -363,7 +362,7 @@ def warm_up(caps: Capabilities) -> float:
     try:
         robot = build_robot(scn)
         problem = Problem(robot, build_path(scn, robot), 20)
-    except Exception:  # noqa: BLE001 - warm-up only
+    except Exception:  # warm-up only
         return time.perf_counter() - t0
     results: dict[str, Result] = {}
     for task in plan_unit(scn, 20, caps):
@@ -379,7 +378,7 @@ def warm_up(caps: Capabilities) -> float:
                     smooth(results[task.base], method=task.smoother)
                 elif task.kind == "peer":
                     peer_result(problem, task.method)
-        except Exception:  # noqa: BLE001, S112 - warm-up only
+        except Exception:  # warm-up only
             continue
     return time.perf_counter() - t0
 
@@ -401,7 +400,7 @@ def _environment_notices(suite: Suite, caps: Capabilities, peers: bool) -> tuple
     notices: list[str] = []
     runnable: list[Scenario] = []
     for scn in suite.scenarios:
-        reason = missing_requirement(scn)
+        reason = missing_requirement(scn, caps.erd_root)
         if reason:
             notices.append(f"skipped scenario {scn.name}: {reason}")
         else:
@@ -429,18 +428,20 @@ def run_suite(
     jobs: int = 1,
     progress: bool = True,
     warm: bool = True,
+    caps: Capabilities | None = None,
 ) -> tuple[pd.DataFrame, list[str]]:
     """Run ``suite``, appending rows to ``out/results.csv``; returns (rows, notices).
 
     ``warm`` runs :func:`warm_up` first (in every worker process with ``jobs`` > 1) so that runtimes exclude
-    first-call costs.
+    first-call costs. ``caps`` are the optional pieces to plan for (default: :func:`capabilities` detects
+    them, with ``peers``); a scenario or peer they lack is skipped with a one-line notice.
     """
     from tqdm import tqdm
     from tqdm.contrib.logging import logging_redirect_tqdm
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    caps = capabilities(peers)
+    caps = capabilities(peers) if caps is None else caps
     scenarios, notices = _environment_notices(suite, caps, peers)
     for line in notices:
         log.warning(line)
@@ -484,10 +485,3 @@ def run_suite(
         form_log.setLevel(old_level)
     frame = load_rows(out / RESULTS_CSV)
     return frame, notices
-
-
-def iter_units(suite: Suite) -> Iterator[tuple[Scenario, int]]:
-    """(scenario, N) for every unit of ``suite``."""
-    for scn in suite.scenarios:
-        for N in scn.grids:
-            yield scn, N

@@ -10,9 +10,9 @@ every method × smoother × solver it lists (see :mod:`cvxtopp.bench.runner`). T
   (torque limits only; its URDF velocity limits are removed so that the runs exercise the dynamics rows); two of
   them again *with* the URDF velocity limits (3.15 rad/s), where the SOCP is known to end "inaccurate"; and,
   when example-robot-data is installed, UR5 and Panda scenarios with their URDF torque and velocity limits.
-  The solvers other than Clarabel (SCS: ≈ 40 s per 6-DoF SOCP at N = 500) run on the first seed(s) of each
-  group only, so that the suite stays under 20 minutes.
-* ``quick`` — a smoke test for CI (< 2 min on two cores): the circle at N ∈ {100, 250}, one arm6 path.
+  The solvers other than Clarabel (SCS is slow on 6-DoF SOCPs) run on the first seed(s) of each group only,
+  to keep the suite's run time within CI-like budgets.
+* ``quick`` — a smoke test for CI: the circle at N ∈ {100, 250}, one arm6 path.
 
 Both run their scenarios in the ``collocation`` scheme (the seed's reproduction, grid-feasible only) and again
 as ``<name>-cert`` copies in the default ``interpolation`` scheme, certified between grid points
@@ -56,6 +56,7 @@ import logging
 from dataclasses import fields, replace
 from importlib.metadata import PackageNotFoundError, distribution
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 import tomllib
@@ -201,7 +202,7 @@ def _quick_suite() -> Suite:
     return Suite(
         "quick",
         (circle, arm, certified_copy(circle), certified_copy(arm)),
-        description="CI smoke test: the same kinds of files, in < 2 minutes",
+        description="CI smoke test: the same kinds of files, on a small suite",
     )
 
 
@@ -225,10 +226,10 @@ def _scenario_from_mapping(entry: dict[str, object], defaults: dict[str, object]
             raise InvalidInputError(where, key, "is required")
     kwargs = {k: (tuple(v) if isinstance(v, list) else v) for k, v in merged.items()}
     if seeds is None:
-        return [Scenario(**kwargs)]  # type: ignore[arg-type]
+        return [Scenario(**kwargs)]  # type: ignore[arg-type]  # keys checked above; Scenario checks the values
     if not isinstance(seeds, list) or not seeds:
         raise InvalidInputError(f"{where}.seeds", seeds, "must be a non-empty list of integers")
-    base = Scenario(**{**kwargs, "path": "random:0"})  # type: ignore[arg-type]
+    base = Scenario(**{**kwargs, "path": "random:0"})  # type: ignore[arg-type]  # keys checked above; Scenario checks the values
     return [replace(base, name=f"{base.name}-s{int(s)}", path=f"random:{int(s)}") for s in seeds]
 
 
@@ -238,7 +239,7 @@ def suite_from_mapping(data: dict[str, object], source: str = "mapping") -> Suit
     unknown = sorted(set(data) - set(valid))
     if unknown:
         raise InvalidInputError("suite", unknown, f"unknown top-level keys; valid: {', '.join(valid)}")
-    defaults = dict(data.get("defaults", {}))  # type: ignore[call-overload]
+    defaults = dict(data.get("defaults", {}))  # type: ignore[call-overload]  # a TOML table; dict() refuses others
     entries = data.get("scenario", [])
     if not isinstance(entries, list) or not entries:
         raise InvalidInputError("suite.scenario", entries, "need a non-empty list of [[scenario]] tables")
@@ -256,7 +257,7 @@ def suite_from_mapping(data: dict[str, object], source: str = "mapping") -> Suit
         name=str(data.get("name", Path(source).stem)),
         scenarios=tuple(scenarios),
         description=str(data.get("description", "")),
-        dt=float(data.get("dt", 1e-3)),  # type: ignore[arg-type]
+        dt=float(data.get("dt", 1e-3)),  # type: ignore[arg-type]  # parsed data; float() refuses a non-number
         source=source,
     )
 
@@ -293,22 +294,26 @@ def _erd_root() -> Path | None:
         if root.is_dir():
             return root
     try:  # older releases ship a Python module that knows its model folder
-        import example_robot_data  # type: ignore[import-not-found]
+        import example_robot_data
 
         probe = "ur_description/urdf/ur5_robot.urdf"
         root = Path(example_robot_data.getModelPath(probe))  # the folder that contains ``probe``
         return root if (root / probe).is_file() else None
-    except Exception:  # noqa: BLE001 - any failure means "not available"
+    except Exception:  # any failure means "not available"
         return None
 
 
-def missing_requirement(scenario: Scenario) -> str:
-    """Empty when the scenario can run here; otherwise a one-line reason (a missing extra)."""
+def missing_requirement(scenario: Scenario, erd_root: Path | None | Literal["detect"] = "detect") -> str:
+    """Empty when the scenario can run here; otherwise a one-line reason (a missing extra).
+
+    ``erd_root`` is the ``robots`` folder of example-robot-data that ``erd:`` robots are looked up in (None: not
+    installed); ``"detect"`` finds the installed one.
+    """
     if scenario.robot.startswith("erd:"):
         name = scenario.robot[4:]
         if name not in ERD_ROBOTS:
             return f"unknown example-robot-data robot {name!r} (valid: {', '.join(ERD_ROBOTS)})"
-        root = _erd_root()
+        root = _erd_root() if isinstance(erd_root, str) else erd_root
         if root is None:
             return "example-robot-data is not installed (pip install 'cvxtopp[robots]')"
         if not (root / ERD_ROBOTS[name][0]).is_file():

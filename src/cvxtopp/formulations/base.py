@@ -14,10 +14,14 @@ import logging
 import time
 import warnings
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import cvxpy as cp
 
 from ..errors import InvalidInputError, SolverError
+
+if TYPE_CHECKING:
+    from cvxpy.reductions.solvers.solving_chain import SolvingChain
 
 log = logging.getLogger(__name__)
 
@@ -108,7 +112,7 @@ class CvxpySolve:
         self._compile()
         self.build_time_s = time.perf_counter() - t0
 
-    def _compile(self) -> tuple[dict, object, object]:
+    def _compile(self) -> tuple[dict[str, Any], SolvingChain, Any]:
         return self.problem.get_problem_data(self.solver, solver_opts=self.options)
 
     def solve(self) -> SolveOutcome:

@@ -72,6 +72,10 @@ class CcpOutcome(Generic[T]):
         One line per lowering of the first point, discarded iterate and unusual stop.
     lowered : int
         How often the first linearisation point was lowered.
+    lowered_at : tuple of int
+        For each lowering, the stage the :class:`~cvxtopp.errors.InfeasibleError` named (-1: none).
+    discarded : tuple of int
+        The iterates (numbered from 1, as in ``history``) that violate the true rows.
     """
 
     best: Iterate[T] | None
@@ -79,6 +83,8 @@ class CcpOutcome(Generic[T]):
     stop: str
     notes: tuple[str, ...]
     lowered: int
+    lowered_at: tuple[int, ...] = ()
+    discarded: tuple[int, ...] = ()
 
 
 def convex_concave(
@@ -127,6 +133,8 @@ def convex_concave(
     loud = log.warning if warn else log.info
     point = np.asarray(start, dtype=float)
     lowered = 0
+    lowered_at: list[int] = []
+    discarded: list[int] = []
     while True:
         try:
             current = step(point)
@@ -135,6 +143,7 @@ def convex_concave(
             if lowered == lowerings:
                 raise
             lowered += 1
+            lowered_at.append(exc.index)
             point = point / shrink
             where = f" (stage {exc.index})" if exc.index >= 0 else ""
             notes.append(f"first {what}: the linearised problem is infeasible{where}; linearisation point ÷{shrink:g}")
@@ -146,6 +155,7 @@ def convex_concave(
         T_now = current.duration
         history.append(T_now)
         if not current.feasible:
+            discarded.append(len(history))
             notes.append(f"{what} {len(history)} violates the true rows; discarded")
             loud(notes[-1])
         previous = best.duration if best is not None else np.inf
@@ -175,4 +185,12 @@ def convex_concave(
             notes.append(f"{what} {len(history) + 1} failed ({exc}); the best iterate is returned")
             loud(notes[-1])
             break
-    return CcpOutcome(best=best, history=tuple(history), stop=stop, notes=tuple(notes), lowered=lowered)
+    return CcpOutcome(
+        best=best,
+        history=tuple(history),
+        stop=stop,
+        notes=tuple(notes),
+        lowered=lowered,
+        lowered_at=tuple(lowered_at),
+        discarded=tuple(discarded),
+    )

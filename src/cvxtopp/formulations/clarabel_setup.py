@@ -7,7 +7,8 @@ are in docs/performance-notes.md.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
+from typing import Protocol
 
 import cvxpy as cp
 
@@ -18,6 +19,7 @@ __all__ = [
     "FALLBACK_SETTINGS",
     "SHORT_STEP_SETTINGS",
     "ATTEMPTS",
+    "ClarabelSolution",
     "clarabel_settings",
 ]
 
@@ -52,6 +54,15 @@ FALLBACK_SETTINGS: dict[str, object] = {"tol_feas": 1e-7}
 SHORT_STEP_SETTINGS: dict[str, object] = {"tol_feas": 1e-7, "max_step_fraction": 0.9}
 #: the direct SOCP's cascade of settings, tried in turn until one ends "Solved"
 ATTEMPTS: tuple[Mapping[str, object], ...] = (DIRECT_SETTINGS, FALLBACK_SETTINGS, SHORT_STEP_SETTINGS)
+
+
+class ClarabelSolution(Protocol):
+    """What this package reads of a ``clarabel.DefaultSolution`` (clarabel ships no type information)."""
+
+    status: object  # a ``clarabel.SolverStatus``; its str() is the status name
+    x: Sequence[float]
+    z: Sequence[float]
+    iterations: int
 
 
 def clarabel_settings(base: Mapping[str, object], options: Mapping[str, object], **fixed: object) -> object:

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..problem import Problem
+from ..problem import ConstraintRows, Problem
 from . import stage_exact
 from .toppra_stages import StageData
 
@@ -123,7 +123,7 @@ def maximum_velocity_curve(problem: Problem) -> np.ndarray:
     return b_hi
 
 
-def accel_limited(problem: Problem, cap: np.ndarray, rows: object) -> np.ndarray:
+def accel_limited(problem: Problem, cap: np.ndarray, rows: ConstraintRows) -> np.ndarray:
     """A cheap estimate of the optimal b (N+1,), used only to scale the SOCP's variables.
 
     b rises from b_0 at most as fast as the largest admissible s̈ at rest allows and falls into b_N likewise,
@@ -132,7 +132,7 @@ def accel_limited(problem: Problem, cap: np.ndarray, rows: object) -> np.ndarray
     backward sweep is the same from the end. Where the optimum stays far below the maximum velocity curve
     (slow, torque-starved robots) this keeps β = b/σ and the interval-time variables O(1).
     """
-    F, lo, hi = rows.F, rows.lo, rows.hi  # type: ignore[attr-defined]
+    F, lo, hi = rows.F, rows.lo, rows.hi
     nz = F != 0.0
     Fs = np.where(nz, F, 1.0)
     up = np.where(nz, np.where(F > 0, hi, lo) / Fs, np.inf).min(axis=1)  # max s̈ at b̂ = 0
@@ -158,8 +158,8 @@ def can_prune(problem: Problem) -> bool:
 def controllable_reachable(problem: Problem, data: StageData | None = None) -> tuple[np.ndarray, np.ndarray] | None:
     """TOPP-RA's controllable and reachable sets K, L (each (N+1, 2)) of the linear rows, or None.
 
-    Computed exactly by the 2-variable stage LPs of :mod:`.stage_exact` (numba kernels, ≈ 5 ms at N = 10⁴;
-    Pham & Pham 2018). None when numba is missing, the rows have √b̂ terms, or K is empty somewhere.
+    Computed exactly by the 2-variable stage LPs of :mod:`.stage_exact` (numba kernels; Pham & Pham 2018).
+    None when numba is missing, the rows have √b̂ terms, or K is empty somewhere.
     ``data`` is ``StageData.linear(problem)`` when the caller has it already.
     """
     if not can_prune(problem):

@@ -15,9 +15,12 @@ import types
 import typing
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Literal, TypeVar
+from typing import TYPE_CHECKING, Any, Literal, TypeVar
 
 from ..errors import InvalidInputError
+
+if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
 
 __all__ = [
     "SocpOptions",
@@ -34,7 +37,7 @@ __all__ = [
 #: linearisation point c (plus 0, c and the stage's largest b̂)
 CHORD_RATIOS: tuple[float, ...] = (0.25, 0.5, 0.9, 1.1, 2.0, 4.0)
 
-OptionsT = TypeVar("OptionsT")
+OptionsT = TypeVar("OptionsT", bound="DataclassInstance")
 
 
 def _positive(name: str, value: float) -> None:
@@ -203,7 +206,7 @@ def _matches(value: object, hint: object) -> tuple[bool, object]:
         if isinstance(value, (str, bytes)) or not hasattr(value, "__iter__"):
             return False, value
         items = []
-        for item in value:  # type: ignore[attr-defined]
+        for item in value:
             ok, out = _matches(item, args[0])
             if not ok:
                 return False, value
@@ -211,7 +214,7 @@ def _matches(value: object, hint: object) -> tuple[bool, object]:
         return True, tuple(items)
     if origin is Mapping or hint is Mapping:
         return (isinstance(value, Mapping), value)
-    return (isinstance(value, hint) if isinstance(hint, type) else True), value  # type: ignore[arg-type]
+    return (isinstance(value, hint) if isinstance(hint, type) else True), value
 
 
 def _describe(hint: object) -> str:
@@ -225,7 +228,7 @@ def _describe(hint: object) -> str:
     return getattr(hint, "__name__", str(hint))
 
 
-def parse(kind: type[OptionsT], given: OptionsT | Mapping[str, object] | None, what: str) -> OptionsT:
+def parse(kind: type[OptionsT], given: object, what: str) -> OptionsT:
     """An instance of the dataclass ``kind`` from ``given`` (an instance, a mapping, or None for the defaults).
 
     Parameters
@@ -251,7 +254,7 @@ def parse(kind: type[OptionsT], given: OptionsT | Mapping[str, object] | None, w
     if not isinstance(given, Mapping):
         raise InvalidInputError(what, given, f"expected {kind.__name__} or a mapping of name → value")
     hints = typing.get_type_hints(kind)
-    names = [f.name for f in dataclasses.fields(kind)]  # type: ignore[arg-type]
+    names = [f.name for f in dataclasses.fields(kind)]
     values: dict[str, object] = {}
     for name, value in given.items():
         if name not in names:

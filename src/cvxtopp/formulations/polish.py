@@ -79,10 +79,10 @@ def polish(problem: Problem, b: np.ndarray) -> tuple[np.ndarray, float, bool]:
     A backward sweep (k = N−1…1) clips b_k into row k's interval given b_{k+1}; a forward sweep
     (k = 0…N−2) then clips b_{k+1} into row k's interval given b_k (and, at the end, row N−1's interval
     given the fixed b_N), which repairs the rows next to the fixed b_0. The sweeps are compiled with numba
-    when it is installed (≈ 2 µs a point as plain Python loops over numpy rows, ≈ 20 ns compiled).
+    when it is installed (plain Python loops over numpy rows otherwise, about a hundred times slower).
     An interval empty by at most :data:`EMPTY_SLACK`·max(b) gives its midpoint: at a pinch of the maximum
     velocity curve two rows fix b_k given b_{k+1}, and a b_{k+1} a hair too high leaves the interval empty by
-    ~1e-13 (arm6 with acceleration limits, N = 400: 2.2e-13 at b = 0.043); the rows then hold to ~1e-11.
+    ~1e-13 (``test_polish_passes_a_pinch_of_the_maximum_velocity_curve``); the rows then hold to ~1e-11.
 
     Returns
     -------

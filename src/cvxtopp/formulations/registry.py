@@ -8,12 +8,14 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, fields
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 from ..errors import InvalidInputError
 from .options import SolverSettings, check_solver_options, parse
 
 if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
+
     from ..problem import Problem
     from ..result import Result
 
@@ -93,7 +95,7 @@ class MethodSpec:
     name: str
     description: str
     run: Runner
-    options: type
+    options: type[DataclassInstance]
     capabilities: Capabilities
     solvers: Callable[[], tuple[str, ...]]
 
@@ -104,8 +106,13 @@ class MethodSpec:
     def make_options(self, given: object = None, fastest: bool = False) -> object:
         """The options from an instance, a mapping or None; ``fastest`` turns the optional sets off."""
         if fastest and not isinstance(given, self.options):
-            given = {**{name: False for name in self.capabilities.optional_sets}, **dict(given or {})}  # type: ignore[call-overload]
-        return parse(self.options, given, f"option of {self.name}")  # type: ignore[arg-type]
+            if given is not None and not isinstance(given, Mapping):
+                raise InvalidInputError("options", given, f"expected {self.options.__name__} or a mapping")
+            given = {
+                **{name: False for name in self.capabilities.optional_sets},
+                **dict(cast("Mapping[str, object]", given or {})),
+            }
+        return parse(self.options, given, f"option of {self.name}")
 
     def make_settings(self, given: SolverSettings | Mapping[str, object] | None, solver: str | None) -> SolverSettings:
         """The solver settings from an instance, a mapping or None, checked against ``solver``."""

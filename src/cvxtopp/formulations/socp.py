@@ -31,7 +31,7 @@ from ..diagnose import infeasible_error
 from ..errors import InfeasibleError, SolverError
 from ..problem import Problem
 from ..result import Profile, Result, Timings
-from .base import check_outcome, conic_solvers, resolve_solver
+from .base import SolveOutcome, check_outcome, conic_solvers, resolve_solver
 from .ccp import Iterate, convex_concave
 from .options import SocpOptions, SolverSettings
 from .polish import polish
@@ -94,7 +94,7 @@ class SocpModel:
             self.alpha = self.backend.alpha
         self.b = self.backend.b
 
-    def solve_once(self, method: str) -> tuple[np.ndarray, object]:
+    def solve_once(self, method: str) -> tuple[np.ndarray, SolveOutcome]:
         """One solve of the backend, checked and polished: (b, outcome)."""
         outcome = self.backend.solve()
         try:
@@ -191,6 +191,10 @@ def run_socp(
     out: dict[str, object] = {"scheme": problem.scheme, "solver_options": dict(settings.solver_options)}
     if max_jump is not None:
         out["max_jump"] = max_jump
+    spans, gap = 0, float("nan")
+    backend = model.backend
+    if isinstance(backend, DirectClarabelSocp) and backend.parts >= 2:  # ≥ 2 only after a successful split solve
+        spans, gap = len(backend.cuts) - 1, backend.split_gap
     return Result(
         problem=problem,
         profile=profile,
@@ -205,6 +209,8 @@ def run_socp(
         notes=notes,
         friction_stop=model.ccp_stop,
         friction_lowered=model.ccp_lowered,
+        split_spans=spans,
+        split_gap=gap,
     )
 
 

@@ -7,6 +7,7 @@ Same optimum as the CVXPY model (:mod:`.socp_model`) for problems without √b̂
 from __future__ import annotations
 
 import dataclasses
+import functools
 import logging
 import time
 from collections.abc import Callable, Mapping
@@ -18,7 +19,7 @@ import scipy.sparse as sp
 from ..problem import Problem
 from . import stage_exact
 from .base import SolveOutcome
-from .clarabel_setup import ATTEMPTS, CLARABEL_ERRORS, CLARABEL_STATUS, clarabel_settings
+from .clarabel_setup import ATTEMPTS, CLARABEL_ERRORS, CLARABEL_STATUS, ClarabelSolution, clarabel_settings
 from .feasible_sets import PRUNE_MARGIN, accel_limited, box_rows, can_prune, controllable_reachable, feasible_intervals
 from .polish import polish
 from .socp_model import CvxpySocp
@@ -88,10 +89,9 @@ class DirectClarabelSocp:
       polygon (all rows of stage k, b_k ∈ X_k, b_{k+1} ∈ X_{k+1}; :func:`.stage_exact.row_ranges`) is
       dropped. With the bounds b ∈ X added, the reduced problem would have the same feasible set (a point of
       it that broke a dropped row would give, on the segment to a feasible point, a point of the polygon where
-      that row is tight). The bounds are not added (UR5, N = 1000: they cost 14 → 20 iterations, as many rows
-      as they save); the problem without them is a relaxation, and its optimum is the full problem's
-      optimum whenever it lies in X, which :meth:`solve` checks. On UR5 this keeps 2.6 of the 12 row sides
-      per stage (the box test keeps 5.8).
+      that row is tight). The bounds are not added (they cost as many iterations as the dropped rows save);
+      the problem without them is a relaxation, and its optimum is the full problem's optimum whenever it lies
+      in X, which :meth:`solve` checks. It keeps far fewer rows than the box test (docs/performance-notes.md).
 
     * for N ≥ 2·``split.stages`` (and the sets K, L), the problem is solved in spans between cuts where
       reachability bounds b, and the joined profile is accepted only with a certificate: its duration is within
@@ -127,8 +127,7 @@ class DirectClarabelSocp:
         N, r = rows.F.shape
         w0, w1 = problem.weights
         ub = problem.b_upper
-        b_lo, b_hi, keep_hi, keep_lo = box_rows(rows.F, rows.G, rows.lo, rows.hi, w0 * ub[:-1] + w1 * ub[1:])
-        self.empty_points = np.flatnonzero(b_lo > b_hi * (1 + 1e-12) + 1e-12)
+        _, b_hi, keep_hi, keep_lo = box_rows(rows.F, rows.G, rows.lo, rows.hi, w0 * ub[:-1] + w1 * ub[1:])
         if problem.scheme == "collocation":
             implied = np.append(b_hi, np.inf)
         else:  # b̂_k ≤ b_hi_k and b ≥ 0 imply b_k ≤ 2·b_hi_k and b_{k+1} ≤ 2·b_hi_k
@@ -152,6 +151,7 @@ class DirectClarabelSocp:
         X = None if sets is None else feasible_intervals(*sets)
         self.sets = sets
         if X is not None:
+            assert data is not None  # X comes from data's sets
             w_min, w_max, bad = stage_exact.row_ranges(data, X)
             if bad < 0:
                 self.relaxed_hi = keep_hi & (w_max <= rows.hi - PRUNE_MARGIN)
@@ -281,7 +281,11 @@ class DirectClarabelSocp:
             cones.append(clarabel.NonnegativeConeT(n_nonneg))
         cones += [soc] * (2 * n + 1)
         at = [c for c in (i0, i1) if 0 < c < N]
-        relaxed = self.intervals[at, 1] / sig[at] if at else np.zeros(0)
+        if at:
+            assert self.intervals is not None  # cuts inside the grid exist only with the intervals X (__init__)
+            relaxed = self.intervals[at, 1] / sig[at]
+        else:
+            relaxed = np.zeros(0)
         return SpanData(
             A, rhs, q, cones, np.arange(ib, ib + n + 1), n_nonneg, factor, np.array(cut_rows, dtype=int), relaxed
         )
@@ -290,7 +294,7 @@ class DirectClarabelSocp:
         """Clarabel settings: ``base`` with the user's options on top."""
         return clarabel_settings(base, self.options)
 
-    def clarabel_solve(self, d: SpanData, settings: object) -> object:
+    def clarabel_solve(self, d: SpanData, settings: object) -> ClarabelSolution:
         """Clarabel's solution of the span data ``d`` (no quadratic term); raises :data:`CLARABEL_ERRORS`."""
         P = sp.csc_matrix((d.q.size, d.q.size))
         return self._clarabel.DefaultSolver(P, d.q, d.A, d.rhs, d.cones, settings).solve()
@@ -335,7 +339,7 @@ class DirectClarabelSocp:
             seconds, iters = split.seconds, split.iterations
             self.parts = 1  # a second solve() goes straight to the whole problem
         steps: list[Callable[[], tuple[SolveOutcome, np.ndarray | None]]] = [
-            (lambda base=base: self._attempt(base)) for base in self.attempt_settings
+            functools.partial(self._attempt, base) for base in self.attempt_settings
         ]
         if self.problem.N <= CVXPY_FALLBACK_MAX_N:
             steps.append(self._cvxpy_attempt)

@@ -129,7 +129,8 @@ def solve_split(socp: DirectClarabelSocp) -> SolveOutcome:
     b = np.zeros(N + 1)
     seconds, iters = 0.0, 0
     settings = socp.settings(SPLIT_SETTINGS)
-    cuts, lows = [int(c) for c in socp.cuts], []  # lows[j]: the lower bound of span j
+    cuts = [int(c) for c in socp.cuts]
+    lows: list[float] = []  # lows[j]: the lower bound of span j
     merges_left = max(2, (len(cuts) - 1) // 4)
     j = 0
     while j < len(cuts) - 1:

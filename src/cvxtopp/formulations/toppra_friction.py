@@ -41,7 +41,6 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -55,31 +54,12 @@ from .toppra_stages import METHOD, StageData, StageSolver, make_stage_solver
 
 log = logging.getLogger(__name__)
 
-__all__ = ["FrictionPass", "linearised_stage_data", "solve_toppra_friction", "CHORD_RATIOS"]
+__all__ = ["linearised_stage_data", "solve_toppra_friction", "CHORD_RATIOS"]
 
 #: the chord rows' redundant side is derived on b̂ ∈ [0, min(X, REDUNDANT_RANGE·c)].
 REDUNDANT_RANGE = 64.0
 #: normalised row excess a pass may have and still count as feasible (grid_violation's limit).
 FEASIBILITY_TOL = 1e-6
-
-
-@dataclass(frozen=True)
-class FrictionPass:
-    """One linearised TOPP-RA pass.
-
-    Attributes
-    ----------
-    duration : float
-        T of the pass's greedy profile [s].
-    violation : float
-        max normalised excess of the true rows (with √b̂) on that profile.
-    iterations : int
-        LP solver iterations of the pass.
-    """
-
-    duration: float
-    violation: float
-    iterations: int
 
 
 def _sqrt_columns(problem: Problem) -> np.ndarray:
@@ -307,4 +287,5 @@ def solve_toppra_friction(
         notes=tuple(notes),
         friction_stop=ccp.stop,
         friction_lowered=ccp.lowered,
+        rows_widened=relaxed,
     )

@@ -64,7 +64,7 @@ def solve_toppra_lp(problem: Problem, solver: str | None, options: ToppraOptions
     K = passes.controllable()
     profile = passes.forward(K)
     L = passes.reachable() if options.reachable else np.empty((0, 2))
-    notes = ()
+    notes: tuple[str, ...] = ()
     if passes.relaxed:
         notes = (f"forward pass widened some rows by {passes.relaxed:g} (normalised) at boundary states",)
     return Result(
@@ -85,6 +85,7 @@ def solve_toppra_lp(problem: Problem, solver: str | None, options: ToppraOptions
         reachable=L,
         iterations=passes.iterations,
         notes=notes,
+        rows_widened=passes.relaxed,
     )
 
 

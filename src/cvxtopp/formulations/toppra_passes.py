@@ -92,7 +92,7 @@ class Passes:
             K = np.empty((N + 1, 2))
             K[N] = (p.b_end, p.b_end)
             for k in range(N - 1, -1, -1):
-                K[k] = self._one_step_set(k, *K[k + 1], raise_empty=True)
+                K[k] = self._one_step_set(k, K[k + 1, 0], K[k + 1, 1], raise_empty=True)
         # the sets' ends come from interior-point LPs, located to ~1e-9 relative (the forward pass widens rows
         # up to 1e-7 for the same reason): b_start within 1e-7 of K_0 is inside (found by property tests)
         tol = 1e-7 * max(1.0, K[0, 1])

@@ -113,7 +113,7 @@ def _bezier_options(options: dict[str, object]) -> BezierOptions:
     unknown = sorted(set(options) - valid)
     if unknown:
         raise InvalidInputError("options", unknown, f"unknown smoothing option; valid: {', '.join(sorted(valid))}")
-    return BezierOptions(**options)  # type: ignore[arg-type]
+    return BezierOptions(**options)  # type: ignore[arg-type]  # names checked above; BezierOptions checks values
 
 
 def _run_bezier(result: Result, name: str, improved: bool, options: dict[str, object]) -> Result:
@@ -121,14 +121,14 @@ def _run_bezier(result: Result, name: str, improved: bool, options: dict[str, ob
     t0 = time.perf_counter()
     before = grid_violation(result.problem, result.profile)
 
-    def produce(p: Problem) -> tuple[Profile, list[Window], list[str]]:
-        profile, windows, notes = smooth_profile(p, result.profile, improved=improved, options=opts)
+    def produce(p: Problem) -> tuple[Profile, tuple[Window, ...], tuple[str, ...], int]:
+        profile, windows, notes, found = smooth_profile(p, result.profile, improved=improved, options=opts)
         # windows joined at their ends (or rows added since) may exceed a row by ~1e-6: move b the least that
         # meets every row exactly, as the formulations do (an exactly feasible profile is returned as it is)
         b, moved, ok = polish(p, profile.b)
         if ok and moved > 0.0:
             profile = Profile.from_b(p.s, b)
-        return profile, windows, notes
+        return profile, windows, notes, found
 
     certified = result.feasibility == "certified"
     if certified:
@@ -136,10 +136,10 @@ def _run_bezier(result: Result, name: str, improved: bool, options: dict[str, ob
         # smoothed again (the input profile keeps every limit, so it meets the new rows)
         ex = exchange(result.problem, produce, lambda out: out[0])
         problem, check_s = ex.problem, ex.check_s
-        profile, windows, notes = ex.value  # type: ignore[misc]
+        profile, windows, notes, found = ex.value
     else:
         problem, check_s = result.problem, 0.0
-        profile, windows, notes = produce(problem)
+        profile, windows, notes, found = produce(problem)
     after = grid_violation(problem, profile)
     elapsed = time.perf_counter() - t0 - check_s
     if after > max(opts.violation_tol, before):
@@ -147,6 +147,7 @@ def _run_bezier(result: Result, name: str, improved: bool, options: dict[str, ob
             f"{name}: the smoothed profile violates the limits by {after:.3g} (input {before:.3g}); not returned"
         )
     all_notes = (*result.notes, *notes)
+    own = [w for w in windows if w.switch.kind != "kink"]  # the switches' windows; the others are step 6's spans
     settings = dict(result.settings)
     settings["smoothing"] = {
         "mse_tolerance": opts.mse_tolerance,
@@ -165,6 +166,11 @@ def _run_bezier(result: Result, name: str, improved: bool, options: dict[str, ob
         timings=replace(result.timings, smoothing_s=result.timings.smoothing_s + elapsed),
         notes=all_notes,
         settings=settings,
+        grid_violation=after,
+        switches=found,
+        switches_curved=sum(1 for w in own if w.curve is not None),
+        switches_resolved=sum(1 for w in own if w.resolved is not None),
+        jumps_resolved=len(windows) - len(own),
     )
     return finish(smoothed, ex, name) if certified else checked(smoothed)
 

@@ -58,7 +58,7 @@ d. the input profile on that window (the switch is left as it was).
 
 **Kinks (step 6).** After the switches, a node whose torque jump still exceeds ``jump_accept`` — in practice a
 kink of s̈ where the binding joint changes on an acceleration arc, continuous in the limit but O(Δ)·Lip(s̈)
-on the grid (0.147 at s≈0.088 on the seed's circle at N = 1000) — is re-solved locally like repair c, over the
+on the grid — is re-solved locally like repair c, over the
 span from just before it to the next smoothed window (see :func:`_smooth_kinks`). The Bezier curves stay
 where they are unless that span takes them in. Without ``local_resolve`` this step is skipped.
 
@@ -181,8 +181,8 @@ def _best_window(
 
 def smooth_profile(
     problem: Problem, profile: Profile, *, improved: bool, options: BezierOptions | None = None
-) -> tuple[Profile, tuple[Window, ...], tuple[str, ...]]:
-    """Smooth every switch of ``profile`` (module docstring) and return (profile, windows, notes).
+) -> tuple[Profile, tuple[Window, ...], tuple[str, ...], int]:
+    """Smooth every switch of ``profile`` (module docstring) and return (profile, windows, notes, found).
 
     Parameters
     ----------
@@ -203,6 +203,8 @@ def smooth_profile(
         step 6.
     notes : tuple of str
         What was done where it was not the plain construction (repairs, kept windows, no switch).
+    found : int
+        The number of switches detected (those inside a re-solved window included).
     """
     opts = options or BezierOptions()
     s = profile.s
@@ -211,8 +213,9 @@ def smooth_profile(
     gain = torque_gain(problem)
     switches = detect_switches(profile, opts.rule, gain=gain)
     if not switches:
-        left = float(node_jumps(gain, s, b).max(initial=0.0))
-        return profile, (), (f"{name}: no switch of s̈ found; profile unchanged (largest torque jump {left:.3g} τmax)",)
+        largest = float(node_jumps(gain, s, b).max(initial=0.0))
+        note = f"{name}: no switch of s̈ found; profile unchanged (largest torque jump {largest:.3g} τmax)"
+        return profile, (), (note,), 0
     tolerance = opts.mse_tolerance * max(float(np.ptp(np.sqrt(b))), 1e-300)
     notes: list[str] = []
     windows: list[Window] = []
@@ -258,7 +261,7 @@ def smooth_profile(
     summary = f"{name}: {len(switches)} switch(es) found: " + ", ".join(f"{v} {k}" for k, v in counts.items() if v)
     if len(windows) > len(own):
         summary += f"; {len(windows) - len(own)} span(s) re-solved for jumps left after the switches (step 6)"
-    return Profile.from_b(s, b), tuple(windows), (summary, *notes)
+    return Profile.from_b(s, b), tuple(windows), (summary, *notes), len(switches)
 
 
 def _smooth_one(

@@ -71,8 +71,8 @@ def smooth_kinks(
                     if w.nodes[0] < i2 and w.nodes[1] > i0:
                         i0, i2 = min(i0, w.nodes[0]), max(i2, w.nodes[1])
                 worst = float(jumps[max(i0, 1) : i2 + 1].max(initial=0.0))
-                trial = local_trial(problem, gain, b, i0, i2, opts, budget, below=worst)
-                found = None if trial is None else (i0, i2, *trial)
+                attempt = local_trial(problem, gain, b, i0, i2, opts, budget, below=worst)
+                found = None if attempt is None else (i0, i2, *attempt)
                 if found is not None:
                     break
             if found is not None:
