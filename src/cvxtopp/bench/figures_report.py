@@ -29,8 +29,9 @@ import numpy as np
 import pandas as pd
 
 from ..feasibility import CONTINUOUS_LIMIT
+from ..formulations.feasible_sets import maximum_velocity_curve
 from .figures import pyplot, save_figure, smoothing_figures
-from .tables import maximum_velocity_curve, with_reference
+from .tables import with_reference
 
 if TYPE_CHECKING:
     from ..problem import Problem

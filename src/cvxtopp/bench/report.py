@@ -22,6 +22,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from ..formulations.feasible_sets import maximum_velocity_curve
 from ..problem import Problem
 from ..trajectory import atomic_write_text
 from . import figures_report as fr
@@ -37,7 +38,6 @@ from .tables import (
     gap_display,
     gap_table,
     main_table,
-    maximum_velocity_curve,
     md_table,
     repro_display,
     repro_table,

@@ -1,9 +1,7 @@
 """The report's tables: pandas DataFrames computed from the results rows, and their Markdown formatting.
 
 Every function takes the rows of :func:`cvxtopp.bench.results.load_rows` (or a table computed from them) and
-returns a DataFrame; :func:`md_table` writes one as Markdown. Nothing here solves a problem or draws a figure,
-except :func:`maximum_velocity_curve`, which evaluates the constraint rows of one Problem for the phase-plane
-figure.
+returns a DataFrame; :func:`md_table` writes one as Markdown. Nothing here solves a problem or draws a figure.
 
 A scenario ``X`` in the collocation scheme and its certified copy ``X-cert``
 (:func:`cvxtopp.bench.suites.certified_copy`) share a path and a grid, so :func:`with_reference` compares each
@@ -22,7 +20,7 @@ from ..feasibility import CONTINUOUS_LIMIT
 from .results import OK_STATUSES, run_label, solved_rows
 
 if TYPE_CHECKING:
-    from ..problem import Problem
+    pass
 
 __all__ = [
     "CERT_SUFFIX",
@@ -35,7 +33,6 @@ __all__ = [
     "gap_display",
     "gap_table",
     "main_table",
-    "maximum_velocity_curve",
     "md_table",
     "pct",
     "repro_display",
@@ -75,53 +72,6 @@ def fit_slope(n: np.ndarray, t: np.ndarray) -> float:
     if ok.sum() < 2 or np.unique(n[ok]).size < 2:
         return math.nan
     return float(np.polyfit(np.log(n[ok]), np.log(t[ok]), 1)[0])
-
-
-def maximum_velocity_curve(problem: Problem, iterations: int = 200) -> np.ndarray:
-    """The maximum velocity curve: largest b̂_k with some s̈ satisfying every row at constraint point k.
-
-    Bisection on b̂ ∈ [0, b_upper_k], vectorised over the points; for fixed b̂ every row is an interval on s̈, and
-    the point is feasible when their intersection is non-empty.
-
-    Parameters
-    ----------
-    problem : Problem
-        The discretised problem (its constraint rows and velocity caps).
-    iterations : int
-        Bisection steps.
-
-    Returns
-    -------
-    numpy.ndarray
-        b̂ at each constraint point, shape (N,) [(path units/s)²].
-    """
-    rows = problem.rows
-    F, G, H, lo, hi = rows.F, rows.G, rows.H, rows.lo, rows.hi
-    cap = (
-        np.minimum(problem.b_upper[:-1], problem.b_upper[1:]) if problem.scheme == "midpoint" else problem.b_upper[:-1]
-    )
-
-    def feasible(b: np.ndarray) -> np.ndarray:
-        rest = G * b[:, None] + H * np.sqrt(b)[:, None]
-        tiny = np.abs(F) <= 1e-12
-        with np.errstate(divide="ignore", invalid="ignore"):
-            u1 = (lo - rest) / np.where(tiny, 1.0, F)
-            u2 = (hi - rest) / np.where(tiny, 1.0, F)
-        a_lo = np.where(tiny, -np.inf, np.minimum(u1, u2)).max(axis=1)
-        a_hi = np.where(tiny, np.inf, np.maximum(u1, u2)).min(axis=1)
-        static_ok = np.where(tiny, (rest >= lo - 1e-12) & (rest <= hi + 1e-12), True).all(axis=1)
-        return static_ok & (a_lo <= a_hi)
-
-    top = cap.copy()
-    good = np.zeros_like(top)
-    done = feasible(top)
-    lo_b, hi_b = good.copy(), top.copy()
-    for _ in range(iterations):
-        mid = 0.5 * (lo_b + hi_b)
-        ok = feasible(mid)
-        lo_b = np.where(ok, mid, lo_b)
-        hi_b = np.where(ok, hi_b, mid)
-    return np.where(done, top, lo_b)
 
 
 # ----------------------------------------------------------------------------- formatting

@@ -110,17 +110,52 @@ def box_rows(
     return b_lo, b_hi, keep_hi, keep_lo
 
 
-def maximum_velocity_curve(problem: Problem) -> np.ndarray:
-    """The maximum velocity curve at the constraint points, shape (N,) [(path units/s)²]: the largest b̂ each
-    point's rows admit with some s̈ (:func:`point_bounds`), under the velocity caps (inf where unbounded).
+def maximum_velocity_curve(problem: Problem, iterations: int = 200) -> np.ndarray:
+    """The maximum velocity curve (the one routine of the package): the largest b̂_k with some s̈ satisfying every
+    row at constraint point k, viscous terms included.
 
-    Only the linear part of the rows (no √b̂ terms) is used; without viscous friction it is exact.
+    Bisection on b̂ ∈ [0, b_upper_k], vectorised over the points; for fixed b̂ every row is an interval on s̈, and
+    the point is feasible when their intersection is non-empty.
+
+    Parameters
+    ----------
+    problem : Problem
+        The discretised problem (its constraint rows and velocity caps).
+    iterations : int
+        Bisection steps.
+
+    Returns
+    -------
+    numpy.ndarray
+        b̂ at each constraint point, shape (N,) [(path units/s)²].
     """
     rows = problem.rows
-    w0, w1 = problem.weights
-    cap = w0 * problem.b_upper[:-1] + w1 * problem.b_upper[1:]
-    _, b_hi, _, _ = point_bounds(rows.F, rows.G, rows.lo, rows.hi, cap)
-    return b_hi
+    F, G, H, lo, hi = rows.F, rows.G, rows.H, rows.lo, rows.hi
+    cap = (
+        np.minimum(problem.b_upper[:-1], problem.b_upper[1:]) if problem.scheme == "midpoint" else problem.b_upper[:-1]
+    )
+
+    def feasible(b: np.ndarray) -> np.ndarray:
+        rest = G * b[:, None] + H * np.sqrt(b)[:, None]
+        tiny = np.abs(F) <= 1e-12
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u1 = (lo - rest) / np.where(tiny, 1.0, F)
+            u2 = (hi - rest) / np.where(tiny, 1.0, F)
+        a_lo = np.where(tiny, -np.inf, np.minimum(u1, u2)).max(axis=1)
+        a_hi = np.where(tiny, np.inf, np.maximum(u1, u2)).min(axis=1)
+        static_ok = np.where(tiny, (rest >= lo - 1e-12) & (rest <= hi + 1e-12), True).all(axis=1)
+        return static_ok & (a_lo <= a_hi)
+
+    top = cap.copy()
+    good = np.zeros_like(top)
+    done = feasible(top)
+    lo_b, hi_b = good.copy(), top.copy()
+    for _ in range(iterations):
+        mid = 0.5 * (lo_b + hi_b)
+        ok = feasible(mid)
+        lo_b = np.where(ok, mid, lo_b)
+        hi_b = np.where(ok, hi_b, mid)
+    return np.where(done, top, lo_b)
 
 
 def accel_limited(problem: Problem, cap: np.ndarray, rows: ConstraintRows) -> np.ndarray:
