@@ -1,4 +1,4 @@
-"""Optional numba compilation (``pip install cvxtopp[fast]``): :func:`jit` compiles where numba is installed.
+"""numba compilation (a core dependency): :func:`jit` compiles where numba is installed.
 
 Without numba the decorated functions run as plain Python, with the same results.
 """

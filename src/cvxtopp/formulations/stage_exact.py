@@ -13,9 +13,8 @@ The passes (controllable sets, the greedy pass's targets, greedy forward pass, r
 such projections, so the backend offers them as whole-pass kernels (``controllable_sets``,
 ``greedy_targets``, ``greedy_forward``, ``reachable_sets``) that
 :class:`~cvxtopp.formulations.toppra_passes.Passes` calls when present; ``lp2`` and ``lp1`` implement the
-per-stage :class:`~cvxtopp.formulations.toppra_lp.StageSolver` interface with the same kernels. The kernels
-are compiled with numba when it is installed (``pip install cvxtopp[fast]``) and
-run as plain Python otherwise (same numbers, slower).
+per-stage :class:`~cvxtopp.formulations.toppra_stages.StageSolver` interface with the same kernels. The kernels
+are compiled with numba (a core dependency) and run as plain Python without it (same numbers, slower).
 
 Infeasibility tolerance: a projection whose bounds cross by at most ``1e-12·max(1, |w|)`` (rounding on a
 set that is a single point, e.g. K_N = {b_N}) is taken as that point; the forward step accepts a u-range
