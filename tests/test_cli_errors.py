@@ -254,9 +254,9 @@ def test_a_crash_while_writing_leaves_the_old_file_and_no_temporary(tmp_path: Pa
         raise KeyboardInterrupt  # the process dies between writing the temporary file and the rename
 
     monkeypatch.setattr(cvxtopp.trajectory.os, "replace", crash)
-    with pytest.raises(KeyboardInterrupt):
-        cli.main(["solve", *GRID, "--trajectory-csv", str(out)])
-    capsys.readouterr()
+    code = cli.main(["solve", *GRID, "--trajectory-csv", str(out)])  # Ctrl-C: one line, exit 130
+    assert code == cli.EXIT_INTERRUPTED
+    assert capsys.readouterr().err.strip() == "cvxtopp: interrupted"
     assert out.read_text() == "previous complete contents\n"
     assert [p.name for p in tmp_path.iterdir()] == ["traj.csv"]
 

@@ -1,8 +1,8 @@
 """Command line: ``cvxtopp solve`` and ``cvxtopp bench`` / ``cvxtopp report``.
 
-Exit codes: 0 success; 2 a :class:`~cvxtopp.errors.CvxtoppError` (one line on stderr, no traceback
-unless ``--debug``); 3 an inaccurate solver status without ``--accept-inaccurate``; 1 anything else (a bug,
-with its traceback).
+Exit codes: 0 success; 2 a :class:`~cvxtopp.errors.CvxtoppError` or a standard output that cannot be written
+(one line on stderr, no traceback unless ``--debug``); 3 an inaccurate solver status without
+``--accept-inaccurate``; 130 interrupted (Ctrl-C); 1 anything else (a bug, with its traceback).
 """
 
 from __future__ import annotations
@@ -10,12 +10,13 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import os
 import sys
 import traceback
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, NoReturn
+from typing import TYPE_CHECKING, NoReturn, TextIO, cast
 
 import numpy as np
 
@@ -28,6 +29,7 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 EXIT_OK, EXIT_BUG, EXIT_INPUT, EXIT_INACCURATE = 0, 1, 2, 3
+EXIT_INTERRUPTED = 130  # 128 + SIGINT, the shell's convention for Ctrl-C
 
 ROBOTS = ("two-link", "arm6", "urdf:PATH")
 
@@ -337,7 +339,12 @@ def _bench_command(args: argparse.Namespace) -> int:
 def _report_command(args: argparse.Namespace) -> int:
     from .bench.report import rebuild_report
 
-    out = rebuild_report(Path(args.source), Path(args.out) if args.out else None)
+    try:
+        out = rebuild_report(Path(args.source), Path(args.out) if args.out else None)
+    except InvalidInputError as exc:
+        if exc.field != "results_csv":
+            raise
+        raise InvalidInputError("--from", exc.value, exc.reason) from exc
     print(f"report written to {out}")
     return EXIT_OK
 
@@ -350,6 +357,49 @@ COMMANDS = {
 }
 
 
+class _StdoutFailed(Exception):
+    """Writing to standard output failed (a closed pipe, a full disk): an output problem, not a bug."""
+
+    def __init__(self, error: OSError) -> None:
+        self.error = error
+        super().__init__(str(error))
+
+
+class _GuardedStdout:
+    """Standard output whose write and flush failures raise :class:`_StdoutFailed` (everything else delegated)."""
+
+    def __init__(self, stream: TextIO) -> None:
+        self._stream = stream
+
+    def write(self, text: str) -> int:
+        try:
+            return self._stream.write(text)
+        except OSError as exc:
+            raise _StdoutFailed(exc) from exc
+
+    def flush(self) -> None:
+        try:
+            self._stream.flush()
+        except OSError as exc:
+            raise _StdoutFailed(exc) from exc
+
+    def __getattr__(self, name: str) -> object:
+        return getattr(self._stream, name)
+
+
+def _silence_stdout(stream: TextIO) -> None:
+    """After a failed write: point the process's stdout at /dev/null, so that the interpreter's final flush of
+    what is still buffered neither fails again nor changes the exit code."""
+    if stream is not sys.__stdout__:
+        return
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, stream.fileno())
+        os.close(devnull)
+    except (OSError, ValueError):  # no file descriptor behind it: nothing will be flushed to it either
+        pass
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``cvxtopp`` console script; returns the exit code."""
     parser = make_parser()
@@ -357,16 +407,34 @@ def main(argv: Sequence[str] | None = None) -> int:
     logging.basicConfig(
         level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s"
     )
+    stdout = sys.stdout
+    sys.stdout = cast(TextIO, _GuardedStdout(stdout))
     try:
-        return COMMANDS[args.command](args)
+        code = COMMANDS[args.command](args)
+        sys.stdout.flush()  # a full disk or a closed pipe shows here, while the error can still be reported
+        return code
     except CvxtoppError as exc:
         if args.debug:
             traceback.print_exc()
         print(f"cvxtopp: error: {exc}", file=sys.stderr)
         return EXIT_INPUT
+    except _StdoutFailed as exc:
+        if args.debug:
+            traceback.print_exc()
+        _silence_stdout(stdout)
+        reason = "broken pipe (the reader closed it)" if isinstance(exc.error, BrokenPipeError) else str(exc.error)
+        print(f"cvxtopp: error: standard output cannot be written: {reason}", file=sys.stderr)
+        return EXIT_INPUT
+    except KeyboardInterrupt:
+        if args.debug:
+            traceback.print_exc()
+        print("cvxtopp: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
     except Exception:  # a bug: say so loudly
         traceback.print_exc()
         return EXIT_BUG
+    finally:
+        sys.stdout = stdout
 
 
 if __name__ == "__main__":  # pragma: no cover

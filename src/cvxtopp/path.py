@@ -21,6 +21,9 @@ __all__ = ["JointPath", "PATH_SPECS"]
 
 #: the path specs understood by :meth:`JointPath.from_spec` (CLI ``--path`` and benchmark suites).
 PATH_SPECS = ("circle", "waypoints:CSV", "random:SEED")
+#: the range s[-1] - s[0] of waypoint paths (and the largest |s|): outside it the spline's coefficients
+#: (~1/Δs³) or the problem's rows (~Δs²) overflow in double precision
+S_SPAN_MIN, S_SPAN_MAX = 1e-100, 1e100
 
 Evaluator = Callable[[np.ndarray, int], np.ndarray]
 
@@ -118,8 +121,27 @@ class JointPath:
             raise InvalidInputError(
                 "s", (float(s[i]), float(s[i + 1])), f"must be strictly increasing (rows {i} and {i + 1})"
             )
+        span = float(s[-1] - s[0])
+        if not (S_SPAN_MIN <= span <= S_SPAN_MAX) or float(np.abs(s).max()) > S_SPAN_MAX:
+            raise InvalidInputError(
+                "s",
+                (float(s[0]), float(s[-1])),
+                f"the path coordinate must span {S_SPAN_MIN:g} to {S_SPAN_MAX:g} (and |s| <= {S_SPAN_MAX:g});"
+                " rescale s",
+            )
         bc: Literal["not-a-knot", "natural"] = "not-a-knot" if s.shape[0] >= 4 else "natural"
-        spline = CubicSpline(s, q, axis=0, bc_type=bc)
+        try:
+            with np.errstate(all="ignore"):
+                spline = CubicSpline(s, q, axis=0, bc_type=bc)
+            finite = bool(np.isfinite(spline.c).all())
+        except ValueError:  # scipy refuses the non-finite slopes an overflowing s gives (inputs checked above)
+            finite = False
+        if not finite:
+            raise InvalidInputError(
+                "s",
+                (float(s[0]), float(s[-1])),
+                "the spline through the waypoints overflows (s spans too many orders of magnitude); rescale s",
+            )
         return cls(SplineEvaluator(spline), float(s[0]), float(s[-1]), q.shape[1], name, breakpoints=s[1:-1].copy())
 
     @classmethod
@@ -225,6 +247,8 @@ class JointPath:
                 seed = int(spec[len("random:") :])
             except ValueError:
                 raise InvalidInputError("path", spec, "random:SEED needs an integer seed") from None
+            if seed < 0:
+                raise InvalidInputError("path", spec, "random:SEED needs a seed >= 0")
             return cls.random_waypoints(dof, seed=seed, lower=lower, upper=upper)
         raise InvalidInputError("path", spec, f"unknown path; valid: {', '.join(PATH_SPECS)}")
 
@@ -240,6 +264,8 @@ class JointPath:
     ) -> JointPath:
         """A seeded random spline path: ``n_waypoints`` uniform in ±``amplitude`` rad (or [lower, upper]),
         with s the cumulative joint-space chord length normalised to [0, 1]."""
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise InvalidInputError("seed", seed, "must be an integer >= 0")
         rng = np.random.default_rng(seed)
         lo = -amplitude * np.ones(dof) if lower is None else np.asarray(lower, dtype=float)
         hi = amplitude * np.ones(dof) if upper is None else np.asarray(upper, dtype=float)

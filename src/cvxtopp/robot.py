@@ -59,6 +59,8 @@ def _vector(name: str, value: object, n: int, default: float, *, positive: bool)
         raise InvalidInputError(name, value, f"must have length {n} (one per joint), got shape {arr.shape}")
     if np.isnan(arr).any():
         raise InvalidInputError(name, value, "contains NaN")
+    if not positive and not np.isfinite(arr).all():
+        raise InvalidInputError(name, value, "friction coefficients must be finite")
     if positive and (arr <= 0).any():
         raise InvalidInputError(name, value, "limits must be > 0")
     if not positive and (arr < 0).any():

@@ -9,6 +9,8 @@ q̇ = q′ṡ, q̈ = q′s̈ + q″ṡ², and the torque is re-evaluated by pino
 from __future__ import annotations
 
 import os
+import shutil
+import stat
 import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -32,8 +34,27 @@ def atomic_write(path: str | Path, write: Callable[[Path], object], suffix: str 
     A crash before the rename leaves the old file (if any) untouched and no temporary behind. The file gets
     the usual permissions (0666 less the umask), not mkstemp's 0600. ``suffix`` keeps writers that look at the
     extension (matplotlib, numpy) happy.
+
+    The rename is for regular files only; nothing ``path`` points at is replaced by something else:
+
+    * a symbolic link is written through: its target is replaced atomically, the link stays a link;
+    * a special file (a character or block device such as ``/dev/null``, a named pipe) is written to directly
+      (opened for writing, no rename; a pipe blocks until it has a reader): the writer fills a temporary file in
+      the system's temporary folder, whose bytes are then copied into ``path``. What cannot be opened for
+      writing (a socket) raises the ``OSError`` of ``open``.
+
+    Returns the path written (the link's target for a link).
     """
     path = Path(path)
+    if path.is_symlink():
+        path = Path(os.path.realpath(path))
+    try:
+        mode = path.stat().st_mode
+    except FileNotFoundError:
+        mode = None
+    if mode is not None and not (stat.S_ISREG(mode) or stat.S_ISDIR(mode)):
+        _write_special(path, write, suffix)
+        return path
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=path.parent)
     os.close(fd)
@@ -48,6 +69,19 @@ def atomic_write(path: str | Path, write: Callable[[Path], object], suffix: str 
         tmp.unlink(missing_ok=True)
         raise
     return path
+
+
+def _write_special(path: Path, write: Callable[[Path], object], suffix: str) -> None:
+    """Write to a device, pipe or socket in place: the writer fills a private temporary, copied into ``path``."""
+    fd, name = tempfile.mkstemp(prefix="cvxtopp.", suffix=suffix)
+    os.close(fd)
+    tmp = Path(name)
+    try:
+        write(tmp)
+        with open(tmp, "rb") as src, open(path, "wb") as dst:  # O_TRUNC does nothing to devices and pipes
+            shutil.copyfileobj(src, dst)
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 def atomic_write_text(path: str | Path, text: str) -> None:

@@ -103,8 +103,8 @@ def rebuild_report(csv_path: str | Path, out: str | Path | None = None) -> Path:
     csv_path = Path(csv_path)
     src = csv_path.parent
     out = Path(out) if out is not None else src
+    frame = load_rows(csv_path)  # before anything is written: an input that is not a results CSV is refused
     out.mkdir(parents=True, exist_ok=True)
-    frame = load_rows(csv_path)
     info = read_run_info(src)
     figs = out / FIG_DIR
     dt = float(info.get("dt", 1e-3))

@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pandas as pd
 
+from ..errors import InvalidInputError
 from ..result import Profile
 from ..trajectory import atomic_write
 
@@ -110,6 +111,8 @@ FLOAT_COLUMNS = (
 )
 #: the columns read back as integers (an empty cell is −1)
 INT_COLUMNS = ("dof", "N", "iterations", "friction_iterations", "exchange_rounds")
+#: the columns a CSV must have to be read as results (older runs may lack some of the others)
+REQUIRED_COLUMNS = ("scenario", "N", "method", "status")
 
 
 # ----------------------------------------------------------------------------- rows
@@ -198,19 +201,36 @@ def load_rows(path: str | Path) -> pd.DataFrame:
         Every column of :data:`COLUMNS` (missing ones empty), typed: :data:`FLOAT_COLUMNS` as floats,
         :data:`INT_COLUMNS` as integers, ``external`` as booleans. A trailing partial line is dropped.
     """
-    text = Path(path).read_text(encoding="utf-8")
+    path = Path(path)
+    if path.is_dir():
+        raise InvalidInputError("results_csv", str(path), "is a folder, not a results CSV")
+    if not path.exists():
+        raise InvalidInputError("results_csv", str(path), "file not found")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InvalidInputError("results_csv", str(path), f"unreadable: {exc}") from exc
     if text and not text.endswith("\n"):
         text = text[: text.rfind("\n") + 1]
     if not text.strip():
         return pd.DataFrame({c: pd.Series(dtype=object) for c in COLUMNS})
-    frame = pd.read_csv(io.StringIO(text), dtype=str, keep_default_na=False)
+    try:
+        frame = pd.read_csv(io.StringIO(text), dtype=str, keep_default_na=False)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+        raise InvalidInputError("results_csv", str(path), f"not a results CSV: {one_line(exc)}") from exc
+    absent = [c for c in REQUIRED_COLUMNS if c not in frame.columns]
+    if absent:
+        raise InvalidInputError(
+            "results_csv", str(path), f"not a results CSV written by cvxtopp bench: no column {', '.join(absent)}"
+        )
     missing = [c for c in COLUMNS if c not in frame.columns]
     for c in missing:
         frame[c] = ""
     for c in FLOAT_COLUMNS:
         frame[c] = pd.to_numeric(frame[c].replace("", np.nan), errors="coerce")
     for c in INT_COLUMNS:
-        frame[c] = pd.to_numeric(frame[c].replace("", np.nan), errors="coerce").fillna(-1).astype(int)
+        number = pd.to_numeric(frame[c].replace("", np.nan), errors="coerce")
+        frame[c] = number.where(np.isfinite(number) & (number == number.round())).fillna(-1).astype(int)
     frame["external"] = frame["external"].astype(str).str.lower().isin(("true", "1"))
     return frame
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 import time
 from pathlib import Path
@@ -50,6 +51,13 @@ def run_bench(args: argparse.Namespace) -> int:
     jobs = int(getattr(args, "jobs", 1) or 1)
     if jobs < 1:
         raise InvalidInputError("--jobs", jobs, "must be >= 1")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        reason = "exists and is not a folder" if out.exists() and not out.is_dir() else f"cannot be created: {exc}"
+        raise InvalidInputError("--out", str(out), reason) from exc
+    if not os.access(out, os.W_OK):
+        raise InvalidInputError("--out", str(out), "folder is not writable")
     t0 = time.perf_counter()
     frame, notices = run_suite(suite, out, peers=bool(getattr(args, "peers", True)), jobs=jobs)
     wall = time.perf_counter() - t0

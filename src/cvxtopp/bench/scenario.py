@@ -21,6 +21,22 @@ ALL_METHODS = ("socp", "toppra-lp", "smooth-socp")
 ALL_SMOOTHERS = ("none", "bezier", "improved-bezier")
 
 
+def _numbers(scenario: str, name: str, value: object, kind: type[int] | type[float]) -> tuple:
+    """``value`` as a tuple of ``kind`` (int: whole numbers only), or an error naming ``scenario.<name>``."""
+    what = "integers" if kind is int else "numbers"
+    if isinstance(value, (str, bytes)) or not isinstance(value, (tuple, list)):
+        raise InvalidInputError(f"scenario.{name}", value, f"{scenario}: must be a list of {what}")
+    out = []
+    for v in value:
+        ok = isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
+        if ok and kind is int:
+            ok = bool(np.isfinite(v)) and float(v) == int(v)
+        if not ok:
+            raise InvalidInputError(f"scenario.{name}", value, f"{scenario}: must be a list of {what}, not {v!r}")
+        out.append(kind(v))
+    return tuple(out)
+
+
 @dataclass(frozen=True)
 class Scenario:
     """One benchmark scenario.
@@ -89,23 +105,31 @@ class Scenario:
     description: str = ""
 
     def __post_init__(self) -> None:
-        if not self.name or "/" in self.name:
+        if not isinstance(self.name, str) or not self.name or "/" in self.name:
             raise InvalidInputError("scenario.name", self.name, "must be a non-empty name without '/'")
-        grids = tuple(int(n) for n in self.grids)
+        for name in ("robot", "path", "scheme", "description"):
+            if not isinstance(getattr(self, name), str):
+                raise InvalidInputError(f"scenario.{name}", getattr(self, name), f"{self.name}: must be a string")
+        grids = _numbers(self.name, "grids", self.grids, int)
         if not grids or min(grids) < 2:
             raise InvalidInputError("scenario.grids", self.grids, f"{self.name}: need grid sizes N >= 2")
         object.__setattr__(self, "grids", grids)
         for name in ("coulomb", "viscous", "acceleration_limits"):
-            object.__setattr__(self, name, tuple(float(v) for v in getattr(self, name)))
+            object.__setattr__(self, name, _numbers(self.name, name, getattr(self, name), float))
         for name in ("methods", "smoothers", "solvers"):
-            object.__setattr__(self, name, tuple(str(v) for v in getattr(self, name)))
-        object.__setattr__(self, "solver_grids", tuple(int(n) for n in self.solver_grids))
-        object.__setattr__(self, "sets_at", tuple(int(n) for n in self.sets_at))
+            value = getattr(self, name)
+            if isinstance(value, str) or not isinstance(value, (tuple, list)):
+                raise InvalidInputError(f"scenario.{name}", value, f"{self.name}: must be a list of names")
+            object.__setattr__(self, name, tuple(str(v) for v in value))
+        object.__setattr__(self, "solver_grids", _numbers(self.name, "solver_grids", self.solver_grids, int))
+        object.__setattr__(self, "sets_at", _numbers(self.name, "sets_at", self.sets_at, int))
         vel = self.velocity_limits
         if not isinstance(vel, str):
-            object.__setattr__(self, "velocity_limits", tuple(float(v) for v in vel))
+            object.__setattr__(self, "velocity_limits", _numbers(self.name, "velocity_limits", vel, float))
         elif vel not in ("robot", "none"):
             raise InvalidInputError("scenario.velocity_limits", vel, "use 'robot', 'none' or a list of numbers")
+        if isinstance(self.torque_scale, bool) or not isinstance(self.torque_scale, (int, float)):
+            raise InvalidInputError("scenario.torque_scale", self.torque_scale, f"{self.name}: must be a number")
         bad = [m for m in self.methods if m not in ALL_METHODS]
         if bad:
             raise InvalidInputError("scenario.methods", bad, f"valid: {', '.join(ALL_METHODS)}")

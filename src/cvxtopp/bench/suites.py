@@ -227,8 +227,12 @@ def _scenario_from_mapping(entry: dict[str, object], defaults: dict[str, object]
     kwargs = {k: (tuple(v) if isinstance(v, list) else v) for k, v in merged.items()}
     if seeds is None:
         return [Scenario(**kwargs)]  # type: ignore[arg-type]  # keys checked above; Scenario checks the values
-    if not isinstance(seeds, list) or not seeds:
-        raise InvalidInputError(f"{where}.seeds", seeds, "must be a non-empty list of integers")
+    if (
+        not isinstance(seeds, list)
+        or not seeds
+        or not all(isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in seeds)
+    ):
+        raise InvalidInputError(f"{where}.seeds", seeds, "must be a non-empty list of integers >= 0")
     base = Scenario(**{**kwargs, "path": "random:0"})  # type: ignore[arg-type]  # keys checked above; Scenario checks the values
     return [replace(base, name=f"{base.name}-s{int(s)}", path=f"random:{int(s)}") for s in seeds]
 
@@ -239,7 +243,10 @@ def suite_from_mapping(data: dict[str, object], source: str = "mapping") -> Suit
     unknown = sorted(set(data) - set(valid))
     if unknown:
         raise InvalidInputError("suite", unknown, f"unknown top-level keys; valid: {', '.join(valid)}")
-    defaults = dict(data.get("defaults", {}))  # type: ignore[call-overload]  # a TOML table; dict() refuses others
+    raw_defaults = data.get("defaults", {})
+    if not isinstance(raw_defaults, dict):
+        raise InvalidInputError("suite.defaults", raw_defaults, "must be a table")
+    defaults = dict(raw_defaults)
     entries = data.get("scenario", [])
     if not isinstance(entries, list) or not entries:
         raise InvalidInputError("suite.scenario", entries, "need a non-empty list of [[scenario]] tables")
@@ -253,11 +260,14 @@ def suite_from_mapping(data: dict[str, object], source: str = "mapping") -> Suit
         raise InvalidInputError("suite.certified_copies", copies, "must be true or false")
     if copies:  # every scenario again in the default scheme, as `<name>-cert` (certified_copy)
         scenarios += [certified_copy(sc) for sc in scenarios]
+    dt = data.get("dt", 1e-3)
+    if isinstance(dt, bool) or not isinstance(dt, (int, float)):
+        raise InvalidInputError("suite.dt", dt, "must be a number [s]")
     return Suite(
         name=str(data.get("name", Path(source).stem)),
         scenarios=tuple(scenarios),
         description=str(data.get("description", "")),
-        dt=float(data.get("dt", 1e-3)),  # type: ignore[arg-type]  # parsed data; float() refuses a non-number
+        dt=float(dt),
         source=source,
     )
 
@@ -270,7 +280,10 @@ def load_suite(spec: str) -> Suite:
     path = Path(spec)
     if not path.is_file():
         raise InvalidInputError("suite", spec, f"not a built-in suite ({', '.join(builtins)}) nor a file")
-    text = path.read_text()
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InvalidInputError("suite", spec, f"unreadable: {exc}") from exc
     try:
         data = json.loads(text) if path.suffix.lower() == ".json" else tomllib.loads(text)
     except (json.JSONDecodeError, tomllib.TOMLDecodeError) as exc:
