@@ -289,3 +289,15 @@ def test_binary_suite_file(tmp_path: Path, capsys) -> None:
     suite.write_bytes(b"\xff\xfe\x00\x81")
     code, _, err = run(["bench", "--suite", str(suite), "--out", str(tmp_path / "out")], capsys)
     assert_one_line_error(code, err, "suite=", "unreadable")
+
+
+def test_help_shows_defaults_and_the_exact_solver(capsys) -> None:
+    """Help names each option's default (once) and --solver lists exact (issue: first use)."""
+    with pytest.raises(SystemExit) as info:
+        cli.main(["solve", "--help"])
+    assert info.value.code == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert "(default: 0.0)" in text and "(default: 1.0)" in text  # --sd-start, --torque-scale
+    options = text.split("options:", 1)[1]
+    assert "exact" in options.split("--solver SOLVER", 1)[1].split("--smooth", 1)[0]
+    assert "(default: None)" not in text and "(default: False)" not in text and "default 1000) (default" not in text

@@ -141,6 +141,16 @@ def _add_problem_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--acc-limit", help="joint acceleration limits A1,A2,… [rad/s²] (inf: none), or xF to scale them")
 
 
+class _HelpFormatter(argparse.HelpFormatter):
+    """Help with each option's default, where the text does not give it already (and not for flags)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if "default" in text or action.nargs == 0 or action.default in (None, [], argparse.SUPPRESS):
+            return text
+        return f"{text} (default: {action.default})"
+
+
 class _OneLineParser(argparse.ArgumentParser):
     """argparse with the CLI's error contract: a bad option is one line on stderr and exit code 2."""
 
@@ -150,15 +160,23 @@ class _OneLineParser(argparse.ArgumentParser):
 
 def make_parser() -> argparse.ArgumentParser:
     """The argument parser (exposed for tests and docs)."""
-    parser = _OneLineParser(prog="cvxtopp", description="Smooth time-optimal path parameterisation.")
+    parser = _OneLineParser(
+        prog="cvxtopp",
+        description="Smooth time-optimal path parameterisation.",
+        formatter_class=_HelpFormatter,
+    )
     parser.add_argument("--debug", action="store_true", help="show tracebacks for cvxtopp errors")
     parser.add_argument("-v", "--verbose", action="store_true", help="log progress to stderr")
     sub = parser.add_subparsers(dest="command", required=True)
 
-    solve = sub.add_parser("solve", help="solve one problem and print the result")
+    solve = sub.add_parser("solve", help="solve one problem and print the result", formatter_class=_HelpFormatter)
     _add_problem_options(solve)
     solve.add_argument("--method", default="socp", help="socp | toppra-lp | … (see cvxtopp methods)")
-    solve.add_argument("--solver", default=None, help="CVXPY solver name (default CLARABEL)")
+    solve.add_argument(
+        "--solver",
+        default=None,
+        help="CVXPY solver name, or exact for toppra-lp's exact stage LPs (see cvxtopp methods; default CLARABEL)",
+    )
     solve.add_argument("--smooth", default="none", help="none | bezier | improved-bezier")
     solve.add_argument("--max-jump", type=float, default=None, help="δ for --method smooth-socp")
     solve.add_argument(
@@ -178,7 +196,11 @@ def make_parser() -> argparse.ArgumentParser:
 
     sub.add_parser("methods", help="list the formulations")
 
-    bench = sub.add_parser("bench", help="run a benchmark suite and write the report")
+    bench = sub.add_parser(
+        "bench",
+        help="run a benchmark suite and write the report",
+        formatter_class=_HelpFormatter,
+    )
     bench.add_argument("--suite", default="default", help="default | quick | FILE")
     bench.add_argument("--out", default="reports", help="report folder (default reports/)")
     bench.add_argument("--quick", action="store_true", help="the quick suite (a smoke test)")
@@ -186,7 +208,7 @@ def make_parser() -> argparse.ArgumentParser:
     bench.add_argument("--no-peers", dest="peers", action="store_false", help="skip peer tools")
     bench.add_argument("--jobs", type=int, default=1, help="parallel processes")
 
-    report = sub.add_parser("report", help="rebuild the report from saved results")
+    report = sub.add_parser("report", help="rebuild the report from saved results", formatter_class=_HelpFormatter)
     report.add_argument("--from", dest="source", required=True, help="results CSV written by cvxtopp bench")
     report.add_argument("--out", default=None, help="report folder (default: the CSV's folder)")
     return parser
