@@ -18,6 +18,7 @@ import pytest
 import cvxtopp as ct
 from cvxtopp import cli
 from cvxtopp.bench import report, runner, suites
+from cvxtopp.bench.results import PARTIAL_CSV
 from cvxtopp.errors import InvalidInputError
 
 from . import tolerances as tol
@@ -163,7 +164,7 @@ def test_killed_run_keeps_its_rows_and_they_reload(tmp_path: Path) -> None:
         "grids = [30, 40, 50, 60, 70, 80, 90, 100, 1000, 5000, 20000, 50000]\n"  # the tail keeps it busy
     )
     out = tmp_path / "out"
-    csv_path = out / runner.RESULTS_CSV
+    csv_path = out / PARTIAL_CSV  # a run in progress writes here; results.csv only when it has finished
     env = {**os.environ, "PYTHONWARNINGS": "ignore"}
     proc = subprocess.Popen(
         [sys.executable, "-m", "cvxtopp.cli", "bench", "--suite", str(suite_file), "--out", str(out), "--no-peers"],
@@ -189,7 +190,7 @@ def test_killed_run_keeps_its_rows_and_they_reload(tmp_path: Path) -> None:
     assert list(frame.columns[: len(runner.COLUMNS)]) == list(runner.COLUMNS)
     assert set(frame["status"]) == {"optimal"}
     assert frame["duration"].between(1.4, 1.6).all()
-    assert not (out / "README.md").exists()
+    assert not (out / "README.md").exists() and not (out / runner.RESULTS_CSV).exists()
     readme = report.rebuild_report(csv_path)  # the report rebuilds from the survivors, solving nothing
     assert readme.is_file() and "## Findings" in readme.read_text()
 

@@ -9,6 +9,8 @@ from collections.abc import Mapping
 from dataclasses import replace
 from typing import cast
 
+import numpy as np
+
 from .certify import certified_solve, checked
 from .errors import InvalidInputError
 from .formulations import SolverSettings, available_methods, get_method
@@ -81,6 +83,15 @@ def solve(
     """
     from .scaling import solve_normalised  # solves on s/λ with max|q′| = 1 when that is better conditioned
 
+    if not isinstance(problem, Problem):
+        raise InvalidInputError("problem", problem, f"must be a cvxtopp.Problem, not {type(problem).__name__}")
+    if not isinstance(method, str):
+        raise InvalidInputError("method", method, f"must be a method name (str), not {type(method).__name__}")
+    if solver is not None and not isinstance(solver, str):
+        raise InvalidInputError("solver", solver, f"must be a solver name (str) or None, not {type(solver).__name__}")
+    for name, flag in (("certify", certify), ("refine", refine)):
+        if flag is not None and not isinstance(flag, (bool, np.bool_)):
+            raise InvalidInputError(name, flag, f"must be True or False, not {type(flag).__name__}")
     spec = get_method(method)
     if option_values:
         if isinstance(options, spec.options):

@@ -2,7 +2,8 @@
 
 Exit codes: 0 success; 2 a :class:`~cvxtopp.errors.CvxtoppError` or a standard output that cannot be written
 (one line on stderr, no traceback unless ``--debug``); 3 an inaccurate solver status without
-``--accept-inaccurate``; 130 interrupted (Ctrl-C); 1 anything else (a bug, with its traceback).
+``--accept-inaccurate``; 130 interrupted (Ctrl-C); 143 terminated (SIGTERM; a bench ends its workers first);
+1 anything else (a bug, with its traceback).
 """
 
 from __future__ import annotations
@@ -11,7 +12,9 @@ import argparse
 import json
 import logging
 import os
+import signal
 import sys
+import threading
 import traceback
 import warnings
 from collections.abc import Sequence
@@ -30,6 +33,7 @@ log = logging.getLogger(__name__)
 
 EXIT_OK, EXIT_BUG, EXIT_INPUT, EXIT_INACCURATE = 0, 1, 2, 3
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, the shell's convention for Ctrl-C
+EXIT_TERMINATED = 143  # 128 + SIGTERM
 
 ROBOTS = ("two-link", "arm6", "urdf:PATH")
 
@@ -422,6 +426,25 @@ def _silence_stdout(stream: TextIO) -> None:
         pass
 
 
+class _Terminated(BaseException):
+    """SIGTERM arrived. A BaseException like KeyboardInterrupt, so that no ``except Exception`` (a failed run
+    becomes a row in the bench) swallows it and every ``finally`` runs: the bench ends its workers."""
+
+
+def _raise_terminated(signum: int, frame: object) -> NoReturn:
+    raise _Terminated(signum)
+
+
+def _on_sigterm_raise() -> object:
+    """Make SIGTERM raise :class:`_Terminated` in the main thread; returns the old handler (None: unchanged)."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    try:
+        return signal.signal(signal.SIGTERM, _raise_terminated)
+    except (ValueError, OSError):  # signals unavailable here
+        return None
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``cvxtopp`` console script; returns the exit code."""
     parser = make_parser()
@@ -431,6 +454,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     stdout = sys.stdout
     sys.stdout = cast(TextIO, _GuardedStdout(stdout))
+    old_sigterm = _on_sigterm_raise()
     try:
         code = COMMANDS[args.command](args)
         sys.stdout.flush()  # a full disk or a closed pipe shows here, while the error can still be reported
@@ -452,11 +476,18 @@ def main(argv: Sequence[str] | None = None) -> int:
             traceback.print_exc()
         print("cvxtopp: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except _Terminated:
+        if args.debug:
+            traceback.print_exc()
+        print("cvxtopp: terminated", file=sys.stderr)
+        return EXIT_TERMINATED
     except Exception:  # a bug: say so loudly
         traceback.print_exc()
         return EXIT_BUG
     finally:
         sys.stdout = stdout
+        if old_sigterm is not None:
+            signal.signal(signal.SIGTERM, cast("signal._HANDLER", old_sigterm))
 
 
 if __name__ == "__main__":  # pragma: no cover

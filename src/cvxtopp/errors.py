@@ -10,7 +10,10 @@ Every exception carries the data that explains it, and its message names the off
 
 from __future__ import annotations
 
+import numbers
 from typing import Any
+
+import numpy as np
 
 
 class CvxtoppError(Exception):
@@ -94,3 +97,45 @@ class SolverError(CvxtoppError):
         where = f" at stage {self.stage}" if self.stage >= 0 else ""
         extra = f": {detail}" if detail else ""
         super().__init__(f"method={method} solver={solver}{where} ended with status {status!r}{extra}")
+
+
+# ---------------------------------------------------------------------- argument checks of the entry points
+
+
+def real(field: str, value: object, *, positive: bool = False, nonnegative: bool = False) -> float:
+    """``value`` as a finite real float: not a bool, string, None, sequence or complex number.
+
+    ``positive`` requires > 0, ``nonnegative`` requires >= 0.
+    """
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value[()]
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise InvalidInputError(field, value, f"must be a real number, not {type(value).__name__}")
+    out = float(value)
+    if not np.isfinite(out):
+        raise InvalidInputError(field, value, "must be finite")
+    if positive and not out > 0:
+        raise InvalidInputError(field, value, "must be > 0")
+    if nonnegative and not out >= 0:
+        raise InvalidInputError(field, value, "must be >= 0")
+    return out
+
+
+def integer(field: str, value: object, *, minimum: int | None = None) -> int:
+    """``value`` as an int (an int or numpy integer, not a bool), at least ``minimum``."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise InvalidInputError(field, value, f"must be an integer, not {type(value).__name__}")
+    if minimum is not None and value < minimum:
+        raise InvalidInputError(field, value, f"must be an integer >= {minimum}")
+    return int(value)
+
+
+def real_array(field: str, value: object, noun: str = "an array of real numbers") -> np.ndarray:
+    """``value`` as a float array of real numbers: no strings, None, bools, complex numbers or ragged lists."""
+    try:
+        raw = np.asarray(value)
+    except (TypeError, ValueError) as exc:  # ragged nested lists
+        raise InvalidInputError(field, value, f"must be {noun}") from exc
+    if raw.dtype.kind not in "iuf":
+        raise InvalidInputError(field, value, f"must be {noun}, got dtype {raw.dtype}")
+    return raw.astype(float)

@@ -6,6 +6,7 @@ q′(s) = dq/ds and q″(s) = d²q/ds² evaluated analytically (never by finite 
 
 from __future__ import annotations
 
+import numbers
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -15,7 +16,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from .compiled import jit
-from .errors import InvalidInputError
+from .errors import InvalidInputError, integer, real, real_array
 
 __all__ = ["JointPath", "PATH_SPECS"]
 
@@ -54,6 +55,13 @@ class JointPath:
     breakpoints: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     def __post_init__(self) -> None:
+        if not callable(self.evaluate):
+            raise InvalidInputError("evaluate", self.evaluate, "must be a callable evaluate(s, order)")
+        for label in ("s_start", "s_end"):
+            value = getattr(self, label)
+            if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+                raise InvalidInputError(label, value, f"must be a real number, not {type(value).__name__}")
+        object.__setattr__(self, "dof", integer("dof", self.dof, minimum=1))
         if not (np.isfinite(self.s_start) and np.isfinite(self.s_end)):
             raise InvalidInputError("s", (self.s_start, self.s_end), "path range must be finite")
         if not self.s_end > self.s_start:
@@ -101,8 +109,12 @@ class JointPath:
         q : ndarray, shape (W, n)
             Joint positions at the waypoints [rad].
         """
-        s = np.asarray(s, dtype=float).reshape(-1)
-        q = np.asarray(q, dtype=float)
+        if not isinstance(name, str):
+            raise InvalidInputError("name", name, f"must be a string, not {type(name).__name__}")
+        s = real_array("s", s).reshape(-1)
+        q = real_array("q", q)
+        if q.ndim == 0:
+            raise InvalidInputError("q", q.tolist(), "need one row of joint values per waypoint")
         if q.ndim == 1:
             q = q[:, None]
         if q.ndim != 2 or q.shape[0] != s.shape[0]:
@@ -266,9 +278,17 @@ class JointPath:
         with s the cumulative joint-space chord length normalised to [0, 1]."""
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise InvalidInputError("seed", seed, "must be an integer >= 0")
+        dof = integer("dof", dof, minimum=1)
+        n_waypoints = integer("n_waypoints", n_waypoints, minimum=2)
+        amplitude = real("amplitude", amplitude, positive=True)
         rng = np.random.default_rng(seed)
-        lo = -amplitude * np.ones(dof) if lower is None else np.asarray(lower, dtype=float)
-        hi = amplitude * np.ones(dof) if upper is None else np.asarray(upper, dtype=float)
+        lo = -amplitude * np.ones(dof) if lower is None else real_array("lower", lower)
+        hi = amplitude * np.ones(dof) if upper is None else real_array("upper", upper)
+        for label, bound in (("lower", lo), ("upper", hi)):
+            if bound.ndim > 1 or bound.size not in (1, dof) or not np.isfinite(bound).all():
+                raise InvalidInputError(label, bound.tolist(), f"must be finite, one value or {dof} (one per joint)")
+        if not (lo < hi).all():
+            raise InvalidInputError("lower", (lo.tolist(), hi.tolist()), "must be < upper")
         q = rng.uniform(lo, hi, size=(n_waypoints, dof))
         chord = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(q, axis=0), axis=1))])
         return cls.from_waypoints(chord / chord[-1], q, name=f"random{seed}")

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import numbers
 import time
 from dataclasses import dataclass, field
 
@@ -236,6 +237,24 @@ class Problem:
 
     def __post_init__(self) -> None:
         t0 = time.perf_counter()
+        if not isinstance(self.robot, Robot):
+            swapped = " (the order is Problem(robot, path, grid))" if isinstance(self.robot, JointPath) else ""
+            raise InvalidInputError(
+                "robot",
+                getattr(self.robot, "name", self.robot),
+                f"must be a Robot, not {type(self.robot).__name__}{swapped}",
+            )
+        if not isinstance(self.path, JointPath):
+            raise InvalidInputError(
+                "path", getattr(self.path, "name", self.path), f"must be a JointPath, not {type(self.path).__name__}"
+            )
+        if not isinstance(self.interior, InteriorPoints):
+            raise InvalidInputError("interior", self.interior, "must be an InteriorPoints")
+        for name in ("scheme", "coulomb_convention"):
+            if not isinstance(getattr(self, name), str):
+                raise InvalidInputError(
+                    name, getattr(self, name), f"must be a string, not {type(getattr(self, name)).__name__}"
+                )
         if self.path.dof != self.robot.dof:
             raise InvalidInputError(
                 "path", self.path.name, f"has {self.path.dof} joints but robot {self.robot.name!r} has {self.robot.dof}"
@@ -248,10 +267,24 @@ class Problem:
             )
         for name in ("sd_start", "sd_end"):
             value = getattr(self, name)
-            if not (np.isfinite(value) and value >= 0):
+            if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+                raise InvalidInputError(
+                    name, value, f"boundary path velocity must be a real number, not {type(value).__name__}"
+                )
+            number = float(value)
+            if not (np.isfinite(number) and number >= 0):
                 raise InvalidInputError(name, value, "boundary path velocity must be finite and >= 0")
-        if self.sd_max is not None and not (np.isfinite(self.sd_max) and self.sd_max > 0):
-            raise InvalidInputError("sd_max", self.sd_max, "must be finite and > 0 (or None: scale-aware)")
+            object.__setattr__(self, name, number)
+        if self.sd_max is not None:
+            value = self.sd_max
+            if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+                raise InvalidInputError(
+                    "sd_max", value, f"must be a real number (or None: scale-aware), not {type(value).__name__}"
+                )
+            number = float(value)
+            if not (np.isfinite(number) and number > 0):
+                raise InvalidInputError("sd_max", value, "must be finite and > 0 (or None: scale-aware)")
+            object.__setattr__(self, "sd_max", number)
         s = self._make_grid()
         object.__setattr__(self, "s", s)
 
@@ -265,9 +298,9 @@ class Problem:
             points = nodes.take(slice(None, -1))
         else:
             points = path_coefficients(self.robot, self.path, 0.5 * (s[:-1] + s[1:]))
+        for coeffs in (nodes, points) if points is not nodes else (nodes,):
+            self._check_finite(coeffs)
         dq_ref = float(np.abs(nodes.dq).max(initial=0.0))
-        if not np.isfinite(dq_ref):
-            raise InvalidInputError("path", self.path.name, "q′ is NaN or inf on the grid")
         if dq_ref == 0.0:
             raise InvalidInputError(
                 "path", self.path.name, "q′ = 0 at every grid point: the path does not move (zero joint-space length)"
@@ -286,16 +319,58 @@ class Problem:
                 )
 
     # ------------------------------------------------------------------ construction helpers
+    def _check_finite(self, coeffs: PathCoefficients) -> None:
+        """Refuse NaN or inf in q, q′, q″ (the path's evaluator) or m, c, g (the robot's dynamics) at any point."""
+        for name, label, what in (
+            ("q", "q", "path"),
+            ("dq", "q′", "path"),
+            ("ddq", "q″", "path"),
+            ("m", "m", "robot"),
+            ("c", "c", "robot"),
+            ("g", "g", "robot"),
+        ):
+            values = getattr(coeffs, name)
+            bad = np.argwhere(~np.isfinite(values))
+            if bad.size:
+                k, j = (int(v) for v in bad[0])
+                where = f"{label}[joint {j + 1}] = {values[k, j]} at s={coeffs.s[k]:.6g} (point {k} of {coeffs.s.size})"
+                if what == "path":
+                    raise InvalidInputError("path", self.path.name, f"the path evaluator returned NaN or inf: {where}")
+                raise InvalidInputError(
+                    "robot",
+                    self.robot.name,
+                    f"the dynamics coefficient {where} is NaN or inf (check the model's inertias)",
+                )
+
     def _make_grid(self) -> np.ndarray:
         g = self.grid
-        if isinstance(g, (int, np.integer)) and not isinstance(g, bool):
+        if isinstance(g, np.ndarray) and g.ndim == 0:
+            g = g[()]
+        if isinstance(g, (bool, np.bool_, str, bytes)) or g is None:
+            raise InvalidInputError("grid", g, "must be an integer N or an array of grid points")
+        if isinstance(g, numbers.Real) and not isinstance(g, (int, np.integer)):
+            # a float N (e.g. 1e3) is accepted when it is integral
+            as_float = float(g)
+            if not (np.isfinite(as_float) and as_float.is_integer()):
+                raise InvalidInputError(
+                    "grid", g, "a number of intervals must be an integer N (or pass the grid points)"
+                )
+            g = int(as_float)
+        if isinstance(g, (int, np.integer)):
             if g < 2:
                 raise InvalidInputError("grid", g, "need N >= 2 intervals")
             return np.linspace(self.path.s_start, self.path.s_end, int(g) + 1)
+        if isinstance(g, numbers.Number):  # complex
+            raise InvalidInputError("grid", g, "must be an integer N or an array of real grid points")
         try:
-            s = np.asarray(g, dtype=float).reshape(-1)
-        except (TypeError, ValueError) as exc:
+            arr = np.asarray(g)
+        except (TypeError, ValueError) as exc:  # ragged nested lists
             raise InvalidInputError("grid", g, "must be an integer N or an array of grid points") from exc
+        if arr.ndim != 1:
+            raise InvalidInputError("grid", arr.tolist(), f"grid points must be a 1-D array, got shape {arr.shape}")
+        if arr.dtype.kind not in "iuf":
+            raise InvalidInputError("grid", arr.tolist(), f"grid points must be real numbers, got dtype {arr.dtype}")
+        s = arr.astype(float)
         if s.shape[0] < 3:
             raise InvalidInputError("grid", s.tolist(), "need N >= 2 intervals (3 grid points)")
         if not np.isfinite(s).all() or (np.diff(s) <= 0).any():

@@ -19,7 +19,7 @@ import numpy as np
 import pinocchio as pin
 
 from . import rnea
-from .errors import InvalidInputError
+from .errors import InvalidInputError, real, real_array
 
 log = logging.getLogger(__name__)
 
@@ -49,10 +49,7 @@ def _vector(name: str, value: object, n: int, default: float, *, positive: bool)
     """Broadcast a scalar or length-n sequence to a float (n,) array and validate it."""
     if value is None:
         return np.full(n, default, dtype=float)
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(name, value, "must be a number or a list of numbers") from exc
+    arr = real_array(name, value, "a number or a list of numbers")
     if arr.ndim == 0:
         arr = np.full(n, float(arr))
     if arr.shape != (n,):
@@ -66,6 +63,80 @@ def _vector(name: str, value: object, n: int, default: float, *, positive: bool)
     if not positive and (arr < 0).any():
         raise InvalidInputError(name, value, "coefficients must be >= 0")
     return arr
+
+
+def _urdf_number(text: str | None, default: float) -> float:
+    if text is None:
+        return default
+    try:
+        return float(text)
+    except ValueError:
+        return float("nan")
+
+
+def _check_urdf_physics(root: ET.Element, urdf: str) -> None:
+    """Refuse what pinocchio would silently turn into a different robot: a link's mass or inertia that is
+    not finite or negative (pinocchio drops a NaN inertia with a warning), a joint axis of zero length."""
+    for link in root.iter("link"):
+        name = link.get("name", "?")
+        inertial = link.find("inertial")
+        if inertial is None:
+            continue
+        mass = inertial.find("mass")
+        if mass is not None:
+            m = _urdf_number(mass.get("value"), 0.0)
+            if not (np.isfinite(m) and m >= 0):
+                raise InvalidInputError(
+                    f"link {name!r} mass", mass.get("value"), f"in {urdf}: a mass must be finite and >= 0"
+                )
+        inertia = inertial.find("inertia")
+        if inertia is not None:
+            for key in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"):
+                v = _urdf_number(inertia.get(key), 0.0)
+                if not np.isfinite(v) or (key in ("ixx", "iyy", "izz") and v < 0):
+                    raise InvalidInputError(
+                        f"link {name!r} inertia {key}",
+                        inertia.get(key),
+                        f"in {urdf}: inertia entries must be finite, the diagonal >= 0",
+                    )
+    for joint in root.iter("joint"):
+        axis = joint.find("axis")
+        if axis is None or joint.get("type") in ("fixed", "floating", "planar"):
+            continue
+        text = axis.get("xyz", "1 0 0")
+        try:
+            xyz = np.array([float(v) for v in text.split()])
+        except ValueError:
+            xyz = np.full(1, np.nan)
+        if xyz.shape != (3,) or not np.isfinite(xyz).all() or np.linalg.norm(xyz) == 0:
+            raise InvalidInputError(
+                f"joint {joint.get('name', '?')!r} axis", text, f"in {urdf}: need three finite numbers, not all zero"
+            )
+
+
+def _check_model(model: pin.Model, name: str) -> None:
+    """The same checks on a pinocchio model, however it was built: finite, non-negative masses and inertias,
+    non-zero joint axes."""
+    for j in range(1, model.njoints):
+        joint_name = model.names[j]
+        inertia = model.inertias[j]
+        if not (np.isfinite(inertia.mass) and inertia.mass >= 0):
+            raise InvalidInputError(
+                f"joint {joint_name!r} body mass", float(inertia.mass), f"robot {name!r}: must be finite and >= 0"
+            )
+        rot = np.asarray(inertia.inertia)
+        if not (np.isfinite(rot).all() and np.isfinite(np.asarray(inertia.lever)).all()) or (np.diag(rot) < 0).any():
+            raise InvalidInputError(
+                f"joint {joint_name!r} body inertia",
+                np.diag(rot).tolist(),
+                f"robot {name!r}: must be finite, the diagonal >= 0",
+            )
+        shape = model.joints[j].extract()
+        axis = getattr(shape, "axis", None)
+        if axis is not None and not (np.isfinite(axis).all() and np.linalg.norm(axis) > 0):
+            raise InvalidInputError(
+                f"joint {joint_name!r} axis", np.asarray(axis).tolist(), f"robot {name!r}: must be non-zero"
+            )
 
 
 @dataclass(frozen=True, eq=False)
@@ -100,6 +171,9 @@ class Robot:
     name: str = "robot"
 
     def __post_init__(self) -> None:
+        if not isinstance(self.model, pin.Model):
+            raise InvalidInputError("model", self.model, f"must be a pinocchio.Model, not {type(self.model).__name__}")
+        _check_model(self.model, self.name)
         n = self.model.nv
         if self.model.nq != n:
             raise InvalidInputError("model", self.name, f"nq={self.model.nq} != nv={n}: only 1-DoF joints")
@@ -141,8 +215,10 @@ class Robot:
         name: str = "robot",
     ) -> Robot:
         """Build a Robot from symmetric limits (shape (n,)) or [lower, upper] pairs (shape (n, 2))."""
+        if not isinstance(model, pin.Model):
+            raise InvalidInputError("model", model, f"must be a pinocchio.Model, not {type(model).__name__}")
         n = model.nv
-        arr = np.asarray(torque_limits, dtype=float)
+        arr = real_array("torque_limits", torque_limits, "a number or a list of numbers")
         if arr.ndim == 2 and arr.shape == (n, 2):
             lo, hi = arr[:, 0], arr[:, 1]
         else:
@@ -175,6 +251,8 @@ class Robot:
         uniform thin rod of ``length`` [m] and ``mass`` [kg]: centre of mass at mid-link, inertia m·l²/12
         about the COM (perpendicular axes). Torque limits default to ±20 N·m and ±10 N·m.
         """
+        length = real("length", length, positive=True)
+        mass = real("mass", mass, positive=True)
         model = pin.Model()
         model.name = "two_link"
         rod = pin.Inertia(
@@ -209,6 +287,10 @@ class Robot:
         ``<dynamics friction damping>`` tags (Coulomb and viscous). Explicit arguments override them.
         Gravity is 9.81 m/s² along −z (pinocchio's default).
         """
+        if not isinstance(path, (str, os.PathLike)):
+            raise InvalidInputError(
+                "urdf", path, f"must be a file path (str or os.PathLike), not {type(path).__name__}"
+            )
         path = Path(path)
         if not path.is_file():
             raise InvalidInputError("urdf", str(path), "file not found")
@@ -218,6 +300,7 @@ class Robot:
             raise InvalidInputError("urdf", str(path), f"not well-formed XML: {exc}") from exc
         if root.tag != "robot":
             raise InvalidInputError("urdf", str(path), f"root element is <{root.tag}>, not <robot>")
+        _check_urdf_physics(root, str(path))
         messages: list[str] = []
         try:
             with _captured_stderr_fd(messages):

@@ -8,6 +8,7 @@ q̇ = q′ṡ, q̈ = q′s̈ + q″ṡ², and the torque is re-evaluated by pino
 
 from __future__ import annotations
 
+import numbers
 import os
 import shutil
 import stat
@@ -139,8 +140,13 @@ def sample(problem: Problem, profile: Profile, dt: float = 1e-3) -> Trajectory:
     dt : float
         Sampling period [s], > 0.
     """
+    if isinstance(dt, np.ndarray) and dt.ndim == 0:
+        dt = dt[()]
+    if isinstance(dt, (bool, np.bool_)) or not isinstance(dt, numbers.Real):
+        raise InvalidInputError("dt", dt, f"sampling period must be a real number [s], not {type(dt).__name__}")
     if not (np.isfinite(dt) and dt > 0):
         raise InvalidInputError("dt", dt, "sampling period must be finite and > 0")
+    dt = float(dt)
     grid_t = profile.times()
     T = float(grid_t[-1])
     if not np.isfinite(T):

@@ -36,6 +36,8 @@ __all__ = [
     "FLOAT_COLUMNS",
     "INT_COLUMNS",
     "OK_STATUSES",
+    "PARTIAL_CSV",
+    "PARTIAL_DIR",
     "PROFILE_DIR",
     "RESULTS_CSV",
     "RowWriter",
@@ -50,6 +52,11 @@ __all__ = [
 ]
 
 RESULTS_CSV = "results.csv"
+#: the rows of a run in progress; renamed over :data:`RESULTS_CSV` only when the run has finished, so an
+#: interrupted re-run leaves the previous run's results untouched (and this file for inspection)
+PARTIAL_CSV = "results.csv.partial"
+#: the profiles of a run in progress (``run.partial/profiles/``), moved to :data:`PROFILE_DIR` when it has finished
+PARTIAL_DIR = "run.partial"
 PROFILE_DIR = "profiles"
 #: the statuses of a run that returned a profile
 OK_STATUSES = ("optimal", "inaccurate")

@@ -48,9 +48,10 @@ def run_bench(args: argparse.Namespace) -> int:
     spec = "quick" if getattr(args, "quick", False) else str(getattr(args, "suite", "default"))
     suite = load_suite(spec)
     out = Path(getattr(args, "out", "reports"))
-    jobs = int(getattr(args, "jobs", 1) or 1)
-    if jobs < 1:
-        raise InvalidInputError("--jobs", jobs, "must be >= 1")
+    jobs = getattr(args, "jobs", 1)
+    jobs = 1 if jobs is None else jobs
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+        raise InvalidInputError("--jobs", jobs, "must be an integer >= 1 (the number of worker processes)")
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:

@@ -7,9 +7,14 @@ then writes ``run_info.json`` and the report). It
   that are not importable (toppra, copp-py);
 * runs the *units* (one scenario at one grid size) serially or in ``jobs`` processes, with a tqdm progress
   bar on stderr;
-* appends every row to ``OUT/results.csv`` as soon as it exists (:class:`~cvxtopp.bench.results.RowWriter`: one
-  ``write`` per line, flushed), so a killed run keeps its finished rows and
-  :func:`~cvxtopp.bench.results.load_rows` reloads them;
+* appends every row to ``OUT/results.csv.partial`` as soon as it exists
+  (:class:`~cvxtopp.bench.results.RowWriter`: one ``write`` per line, flushed), so a killed run keeps its
+  finished rows and :func:`~cvxtopp.bench.results.load_rows` reloads them; its profiles go to
+  ``OUT/run.partial/profiles``. Only a finished run moves them to ``OUT/profiles`` and replaces
+  ``OUT/results.csv`` (atomically), so an interrupted re-run never touches the previous run's files;
+* with ``jobs`` > 1, ends its worker processes whenever it ends: an exception (KeyboardInterrupt, or the CLI's
+  SIGTERM) terminates them, and on Linux each worker asks the kernel to kill it when the parent dies
+  (``PR_SET_PDEATHSIG``), so even a SIGKILL of the parent leaves none behind;
 * turns any failure into a row with its ``status`` and ``error`` — it never aborts the suite.
 
 Inside a unit, the runs are ordered so that each row can refer to the earlier ones: the SOCP with Clarabel first
@@ -24,6 +29,8 @@ from __future__ import annotations
 
 import logging
 import math
+import os
+import shutil
 import sys
 import time
 import traceback
@@ -43,7 +50,19 @@ from ..feasibility import CONTINUOUS_LIMIT
 from ..problem import Problem
 from ..result import Result
 from .peers import PEERS, peer_result
-from .results import COLUMNS, FLOAT_COLUMNS, RESULTS_CSV, RowWriter, load_rows, one_line, profile_file, save_profiles
+from .results import (
+    COLUMNS,
+    FLOAT_COLUMNS,
+    PARTIAL_CSV,
+    PARTIAL_DIR,
+    PROFILE_DIR,
+    RESULTS_CSV,
+    RowWriter,
+    load_rows,
+    one_line,
+    profile_file,
+    save_profiles,
+)
 from .scenario import Scenario, Suite
 from .suites import _erd_root, build_path, build_robot, missing_requirement
 
@@ -383,7 +402,27 @@ def warm_up(caps: Capabilities) -> float:
     return time.perf_counter() - t0
 
 
-def _worker_init(caps: Capabilities, warm: bool) -> None:  # pragma: no cover - runs in a child process
+def _die_with_parent(parent_pid: int) -> None:  # pragma: no cover - runs in a child process
+    """Ask the kernel to SIGKILL this process when its parent dies (Linux ``PR_SET_PDEATHSIG``; elsewhere
+    nothing), and exit at once if the parent is already gone."""
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        import ctypes
+        import signal
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        pr_set_pdeathsig = 1
+        libc.prctl(pr_set_pdeathsig, int(signal.SIGKILL), 0, 0, 0)
+    except (OSError, AttributeError):  # no libc / no prctl: the parent's shutdown still ends the workers
+        return
+    if os.getppid() != parent_pid:  # the parent died before the request took effect
+        os._exit(1)
+
+
+def _worker_init(caps: Capabilities, warm: bool, parent_pid: int = 0) -> None:  # pragma: no cover - child
+    if parent_pid:
+        _die_with_parent(parent_pid)
     logging.getLogger("cvxtopp.formulations").setLevel(logging.ERROR)
     if warm:
         warm_up(caps)
@@ -430,7 +469,8 @@ def run_suite(
     warm: bool = True,
     caps: Capabilities | None = None,
 ) -> tuple[pd.DataFrame, list[str]]:
-    """Run ``suite``, appending rows to ``out/results.csv``; returns (rows, notices).
+    """Run ``suite``, appending rows to ``out/results.csv.partial``, which replaces ``out/results.csv`` (atomically)
+    once the suite has finished; returns (rows, notices). An interrupted run leaves ``results.csv`` untouched.
 
     ``warm`` runs :func:`warm_up` first (in every worker process with ``jobs`` > 1) so that runtimes exclude
     first-call costs. ``caps`` are the optional pieces to plan for (default: :func:`capabilities` detects
@@ -447,7 +487,9 @@ def run_suite(
         log.warning(line)
     units = [(scn, N) for scn in scenarios for N in scn.grids]
     total = sum(len(plan_unit(scn, N, caps)) for scn, N in units)
-    writer = RowWriter(out / RESULTS_CSV)
+    writer = RowWriter(out / PARTIAL_CSV)
+    staging = out / PARTIAL_DIR  # the run's profiles, moved to out/profiles when it has finished
+    shutil.rmtree(staging, ignore_errors=True)  # what an interrupted earlier run left
     rows: list[dict[str, object]] = []
     form_log = logging.getLogger("cvxtopp.formulations")
     old_level = form_log.level
@@ -466,22 +508,65 @@ def run_suite(
                 if warm:
                     warm_up(caps)
                 for scn, N in units:
-                    run_unit(scn, N, caps, dt=suite.dt, out=out, on_row=on_row)
+                    run_unit(scn, N, caps, dt=suite.dt, out=staging, on_row=on_row)
             else:
                 import multiprocessing
 
                 # spawn, not fork: the parent runs tqdm's monitor thread, and forking a threaded process is unsafe
                 ctx = multiprocessing.get_context("spawn")
-                with ProcessPoolExecutor(
-                    max_workers=jobs, mp_context=ctx, initializer=_worker_init, initargs=(caps, warm)
-                ) as pool:
-                    futures = [pool.submit(_unit_worker, scn, N, caps, suite.dt, str(out)) for scn, N in units]
+                pool = ProcessPoolExecutor(
+                    max_workers=jobs, mp_context=ctx, initializer=_worker_init, initargs=(caps, warm, os.getpid())
+                )
+                try:
+                    futures = [pool.submit(_unit_worker, scn, N, caps, suite.dt, str(staging)) for scn, N in units]
                     for fut in as_completed(futures):
                         for row in fut.result():
                             on_row(row)
+                except BaseException:  # KeyboardInterrupt, SIGTERM (the CLI raises), a failed worker: end them all
+                    _terminate_pool(pool)
+                    raise
+                pool.shutdown(wait=True)
     finally:
         bar.close()
         writer.close()
         form_log.setLevel(old_level)
+    _publish(out, staging)
     frame = load_rows(out / RESULTS_CSV)
     return frame, notices
+
+
+def _terminate_pool(pool: ProcessPoolExecutor) -> None:
+    """Cancel what has not started and end the worker processes now (not after their current unit)."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in processes:
+        try:
+            proc.terminate()
+        except (OSError, ValueError, AttributeError):  # already gone / closed
+            pass
+    deadline = time.monotonic() + 5.0
+    for proc in processes:
+        try:
+            proc.join(timeout=max(0.0, deadline - time.monotonic()))
+            if proc.is_alive():
+                proc.kill()
+                proc.join(timeout=1.0)
+        except (OSError, ValueError, AttributeError):
+            pass
+
+
+def _publish(out: Path, staging: Path) -> None:
+    """A finished run: move its profiles from ``staging/profiles`` to ``out/profiles`` (each file by a rename),
+    then replace ``out/results.csv`` by ``out/results.csv.partial`` atomically (through a symbolic link), and
+    remove both partial items."""
+    from ..trajectory import atomic_write
+
+    staged = staging / PROFILE_DIR
+    if staged.is_dir():
+        (out / PROFILE_DIR).mkdir(parents=True, exist_ok=True)
+        for item in sorted(staged.iterdir()):
+            os.replace(item, out / PROFILE_DIR / item.name)
+    partial = out / PARTIAL_CSV
+    atomic_write(out / RESULTS_CSV, lambda tmp: shutil.copyfile(partial, tmp), suffix=".csv")
+    partial.unlink(missing_ok=True)
+    shutil.rmtree(staging, ignore_errors=True)
