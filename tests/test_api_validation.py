@@ -275,3 +275,19 @@ def test_entry_points_raise_only_cvxtopp_errors(case, value):
 @given(case=CASES, value=BAD)
 def test_entry_points_raise_only_cvxtopp_errors_slow(case, value):
     _only_cvxtopp_errors(case, value)
+
+
+def test_a_grid_that_cannot_fit_in_memory_is_refused_before_allocating() -> None:
+    """--grid 10⁹ (issue 16): one error with the estimate and the limit, at once, instead of swapping for minutes."""
+    import time
+
+    from cvxtopp.problem import available_memory, memory_estimate
+
+    t0 = time.perf_counter()
+    with pytest.raises(ct.InvalidInputError) as info:
+        ct.Problem(ct.Robot.arm6(), ct.JointPath.random_waypoints(6, seed=1), 10**9)
+    assert time.perf_counter() - t0 < 1.0
+    err = info.value
+    assert err.field == "grid" and "GB" in err.reason and "largest N" in err.reason
+    assert memory_estimate(10**9, 6) > available_memory()
+    assert memory_estimate(1000, 6) < 1e9  # an ordinary grid is never refused

@@ -301,3 +301,10 @@ def test_help_shows_defaults_and_the_exact_solver(capsys) -> None:
     options = text.split("options:", 1)[1]
     assert "exact" in options.split("--solver SOLVER", 1)[1].split("--smooth", 1)[0]
     assert "(default: None)" not in text and "(default: False)" not in text and "default 1000) (default" not in text
+
+
+def test_cli_refuses_a_grid_that_cannot_fit_in_memory(capsys) -> None:
+    code = cli.main(["solve", "--robot", "arm6", "--path", "random:1", "--grid", "1000000000"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1
+    assert "grid=1000000000" in err and "GB" in err
