@@ -308,3 +308,30 @@ def test_cli_refuses_a_grid_that_cannot_fit_in_memory(capsys) -> None:
     err = capsys.readouterr().err.strip()
     assert code == 2 and len(err.splitlines()) == 1
     assert "grid=1000000000" in err and "GB" in err
+
+
+def test_a_spreadsheet_csv_with_a_byte_order_mark_is_read(tmp_path: Path, capsys) -> None:
+    """Issue 16: a UTF-8 BOM (as spreadsheets save) was refused with the header shown as '\\ufeffs'."""
+    rows = "s,q1,q2\n0,0.1,0.2\n1,0.4,0.6\n2,0.9,0.7\n3,1.2,1.1\n"
+    plain, bom = tmp_path / "plain.csv", tmp_path / "bom.csv"
+    plain.write_text(rows, encoding="utf-8")
+    bom.write_text(rows, encoding="utf-8-sig")
+    assert bom.read_bytes().startswith(b"\xef\xbb\xbf")
+    a = ct.JointPath.from_csv(plain)
+    b = ct.JointPath.from_csv(bom)
+    s = np.linspace(0.0, 3.0, 7)
+    np.testing.assert_array_equal(a.q(s), b.q(s))
+    code = cli.main(["solve", "--path", f"waypoints:{bom}", *GRID, "--json"])
+    assert code == 0, capsys.readouterr().err
+
+
+def test_a_folder_given_as_the_csv_is_named_a_folder(tmp_path: Path, capsys) -> None:
+    code, _, err = run(["solve", "--path", f"waypoints:{tmp_path}", *GRID], capsys)
+    assert_one_line_error(code, err, "is a folder")
+
+
+def test_a_tiny_dt_gives_a_short_message(capsys) -> None:
+    """Issue 16: --dt 1e-300 printed a 300-digit sample count."""
+    code, _, err = run(["solve", *GRID, "--dt", "1e-300"], capsys)
+    line = assert_one_line_error(code, err, "dt=1e-300", "samples")
+    assert len(line) < 160

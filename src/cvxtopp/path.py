@@ -160,10 +160,12 @@ class JointPath:
     def from_csv(cls, path: str | Path, dof: int | None = None) -> JointPath:
         """Read waypoints from a CSV with header ``s,q1,…,qn``; ``dof`` checks the column count."""
         path = Path(path)
+        if path.is_dir():
+            raise InvalidInputError("waypoints", str(path), "is a folder, not a CSV file")
         if not path.is_file():
             raise InvalidInputError("waypoints", str(path), "CSV file not found")
         try:
-            text = path.read_text()
+            text = path.read_text(encoding="utf-8-sig")  # a spreadsheet's UTF-8 byte-order mark is skipped
         except (OSError, UnicodeDecodeError) as exc:
             raise InvalidInputError("waypoints", str(path), f"unreadable: {exc}") from exc
         lines = [ln for ln in text.splitlines() if ln.strip()]

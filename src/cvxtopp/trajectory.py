@@ -153,7 +153,7 @@ def sample(problem: Problem, profile: Profile, dt: float = 1e-3) -> Trajectory:
         raise InvalidInputError("profile", "b", "an interval has ṡ = 0 at both ends: infinite duration")
     count = int(np.floor(T / dt + 1e-9))
     if count > 5_000_000:
-        raise InvalidInputError("dt", dt, f"would give {count} samples for T={T:.6g} s; use a larger dt")
+        raise InvalidInputError("dt", dt, f"would give {float(count):.3g} samples for T={T:.6g} s; use a larger dt")
     t = np.append(np.arange(count + 1) * dt, T) if T - count * dt > 1e-12 else np.arange(count + 1) * dt
     t[-1] = T
     k = np.clip(np.searchsorted(grid_t, t, side="right") - 1, 0, profile.a.shape[0] - 1)
