@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import warnings
 from collections.abc import Mapping
 from dataclasses import replace
-from typing import cast
 
 import numpy as np
 
@@ -93,13 +91,7 @@ def solve(
         if flag is not None and not isinstance(flag, (bool, np.bool_)):
             raise InvalidInputError(name, flag, f"must be True or False, not {type(flag).__name__}")
     spec = get_method(method)
-    if option_values:
-        if isinstance(options, spec.options):
-            options = dataclasses.asdict(options)
-        elif options is not None and not isinstance(options, Mapping):
-            raise InvalidInputError("options", options, f"expected {spec.options.__name__} or a mapping")
-        options = {**dict(cast("Mapping[str, object]", options or {})), **option_values}
-    opts = spec.make_options(options)
+    opts = spec.make_options(options, values=option_values)
     solver_settings = spec.make_settings(settings, solver)
 
     def run(p: Problem) -> Result:

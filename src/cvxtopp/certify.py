@@ -242,7 +242,7 @@ def exchange(
         grid = refined_grid(current, profile) if refine and rounds == 0 else None
         t0 = time.perf_counter()
         # every round: its local maxima place the next rows; a round that is followed by the refined grid's
-        # only needs them, and takes half the samples and one parabolic step
+        # only needs them, and takes GUIDE_POINTS samples per interval and one parabolic step
         check = (
             dense_check(current, profile, points=GUIDE_POINTS, steps=1)
             if grid is not None

@@ -34,6 +34,9 @@ from .figures import pyplot, save_figure, smoothing_figures
 from .tables import with_reference
 
 if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
     from ..problem import Problem
     from .results import SavedProfiles
 
@@ -217,6 +220,15 @@ def times_figure(repro: pd.DataFrame, path: Path, title: str) -> Path | None:
     return save_figure(fig, path)
 
 
+def _finish(fig: Figure, ax: Axes, path: Path, title: str, xlabel: str, ylabel: str) -> Path:
+    """Axis labels, title and a legend outside the axes on the right, then the figure saved to ``path``."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
+    return save_figure(fig, path)
+
+
 def runtime_figure(runtime: pd.DataFrame, slopes: dict[str, float], path: Path, title: str) -> Path | None:
     """Runtime against N (log–log), one line per column of ``runtime``, labelled with its fitted slope."""
     if runtime.empty:
@@ -236,11 +248,7 @@ def runtime_figure(runtime: pd.DataFrame, slopes: dict[str, float], path: Path, 
             lw=1.3,
             label=f"{col} (slope {slopes[col]:.2f})" if np.isfinite(slopes.get(col, math.nan)) else f"{col} (1 N)",
         )
-    ax.set_xlabel("grid size N [intervals]")
-    ax.set_ylabel("runtime (coefficients + build + solve) [s]")
-    ax.set_title(title)
-    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
-    return save_figure(fig, path)
+    return _finish(fig, ax, path, title, "grid size N [intervals]", "runtime (coefficients + build + solve) [s]")
 
 
 def gap_figure(gaps: pd.DataFrame, path: Path, title: str) -> Path | None:
@@ -268,11 +276,7 @@ def gap_figure(gaps: pd.DataFrame, path: Path, title: str) -> Path | None:
             lw=1.3,
             label=col,
         )
-    ax.set_xlabel("grid size N [intervals]")
-    ax.set_ylabel("gap T / T_socp − 1 [%]")
-    ax.set_title(title)
-    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
-    return save_figure(fig, path)
+    return _finish(fig, ax, path, title, "grid size N [intervals]", "gap T / T_socp − 1 [%]")
 
 
 def tradeoff_figure(trade: pd.DataFrame, path: Path, title: str) -> Path | None:
@@ -302,15 +306,18 @@ def tradeoff_figure(trade: pd.DataFrame, path: Path, title: str) -> Path | None:
     ax.set_xscale("log")
     ax.set_yscale("symlog", linthresh=0.1)  # linear within ±0.1 %, logarithmic beyond: outliers stay visible
     ax.axhline(0.0, color="black", lw=0.6)
-    ax.set_xlabel("torque_jump = max |Δτ_j| / τmax_j at grid points [–]")
-    ax.set_ylabel("duration penalty T / T_original − 1 [%] (symlog)")
     values = 100.0 * trade["penalty"].to_numpy(dtype=float)
     values = values[np.isfinite(values)]
     if values.size:
         ax.set_ylim(min(-0.05, 1.5 * values.min()), max(0.5, 1.8 * values.max()))
-    ax.set_title(title)
-    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
-    return save_figure(fig, path)
+    return _finish(
+        fig,
+        ax,
+        path,
+        title,
+        "torque_jump = max |Δτ_j| / τmax_j at grid points [–]",
+        "duration penalty T / T_original − 1 [%] (symlog)",
+    )
 
 
 def _circle_sweep(frame: pd.DataFrame) -> pd.DataFrame:

@@ -7,8 +7,8 @@ the bench and ``cvxtopp methods`` read a method's :class:`Capabilities` instead 
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, fields
-from typing import TYPE_CHECKING, Any, cast
+from dataclasses import asdict, dataclass, fields
+from typing import TYPE_CHECKING, Any
 
 from ..errors import InvalidInputError
 from .options import SolverSettings, check_solver_options, parse
@@ -103,16 +103,22 @@ class MethodSpec:
         """The names its options dataclass accepts."""
         return tuple(f.name for f in fields(self.options))
 
-    def make_options(self, given: object = None, fastest: bool = False) -> object:
-        """The options from an instance, a mapping or None; ``fastest`` turns the optional sets off."""
-        if fastest and not isinstance(given, self.options):
-            if given is not None and not isinstance(given, Mapping):
-                raise InvalidInputError("options", given, f"expected {self.options.__name__} or a mapping")
-            given = {
-                **{name: False for name in self.capabilities.optional_sets},
-                **dict(cast("Mapping[str, object]", given or {})),
-            }
-        return parse(self.options, given, f"option of {self.name}")
+    def make_options(
+        self, given: object = None, *, fastest: bool = False, values: Mapping[str, object] | None = None
+    ) -> object:
+        """The options from an instance, a mapping or None, with ``values`` by name on top; ``fastest`` turns the
+        optional sets off where neither ``given`` nor ``values`` sets them."""
+        what = f"option of {self.name}"
+        if not fastest and not values:
+            return parse(self.options, given, what)
+        if isinstance(given, self.options):
+            base = asdict(given)
+        elif given is None or isinstance(given, Mapping):
+            base = dict(given or {})
+        else:
+            raise InvalidInputError("options", given, f"expected {self.options.__name__} or a mapping")
+        off = {name: False for name in self.capabilities.optional_sets} if fastest else {}
+        return parse(self.options, {**off, **base, **(values or {})}, what)
 
     def make_settings(self, given: SolverSettings | Mapping[str, object] | None, solver: str | None) -> SolverSettings:
         """The solver settings from an instance, a mapping or None, checked against ``solver``."""

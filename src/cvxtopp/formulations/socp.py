@@ -141,29 +141,29 @@ class SocpModel:
         start = copy.copy(problem)
         object.__setattr__(start, "rows", dataclasses.replace(problem.rows, H=np.zeros_like(problem.rows.H)))
         b_bar, first = SocpModel(start, self.solver, settings=self.settings).solve_once(method)
-        spent = {"seconds": first.seconds, "iterations": first.iterations, "inaccurate": False}
-        last = [first]
+        seconds, iterations, inaccurate, last = first.seconds, first.iterations, False, first
 
         def step(point: np.ndarray) -> Iterate[np.ndarray]:
+            nonlocal seconds, iterations, inaccurate, last
             assert isinstance(self.backend, CvxpySocp)
             self.backend.set_tangent(point)
             b, out = self.solve_once(method)
-            spent["seconds"] += out.seconds
-            spent["iterations"] += out.iterations
-            spent["inaccurate"] = bool(spent["inaccurate"]) or out.inaccurate
-            last[0] = out
+            seconds += out.seconds
+            iterations += out.iterations
+            inaccurate = inaccurate or out.inaccurate
+            last = out
             return Iterate(b, Profile.from_b(problem.s, b).duration, b)
 
         ccp = convex_concave(b_bar, step, tol=ccp_tol, max_iter=ccp_max_iter)
         self.ccp_stop, self.ccp_lowered = ccp.stop, ccp.lowered
         assert ccp.best is not None  # every iterate of the SOCP meets the true rows
-        inaccurate = bool(spent["inaccurate"]) or ccp.stop == "failed"
+        inaccurate = inaccurate or ccp.stop == "failed"
         return (
             Profile.from_b(problem.s, ccp.best.value),
             "inaccurate" if inaccurate else "optimal",
-            last[0].raw_status,
-            int(spent["iterations"]) + self.failed_iterations,
-            float(spent["seconds"]) + self.failed_seconds,
+            last.raw_status,
+            iterations + self.failed_iterations,
+            seconds + self.failed_seconds,
             ccp.history,
             ccp.notes,
         )
