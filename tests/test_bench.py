@@ -324,3 +324,25 @@ def test_example_robot_data_arms_load_with_urdf_limits() -> None:
         q = suites.build_path(scn, robot).q(np.linspace(0, 1, 201))
         lo, hi = robot.model.lowerPositionLimit, robot.model.upperPositionLimit
         assert (q.min(axis=0) >= lo - 0.2).all() and (q.max(axis=0) <= hi + 0.2).all()  # spline overshoot only
+
+
+def test_library_warnings_go_to_the_notices_not_the_terminal(tmp_path: Path, monkeypatch, caplog) -> None:
+    import logging
+
+    real = runner.run_unit
+
+    def noisy(scn, N, *args, **kwargs):
+        for _ in range(2):
+            logging.getLogger("cvxtopp.api").warning("solver said %s", "almost")
+        return real(scn, N, *args, **kwargs)
+
+    monkeypatch.setattr(runner, "run_unit", noisy)
+    scn = suites.Scenario(
+        "c", "two-link", "circle", grids=(30,), methods=("socp",), smoothers=("none",), solvers=("CLARABEL",)
+    )
+    frame, notices = runner.run_suite(suites.Suite("w", (scn,)), tmp_path, peers=False, progress=False, warm=False)
+    assert set(frame["status"]) == {"optimal"}
+    assert "warning during the run: c N=30: cvxtopp.api: solver said almost (2×)" in notices
+    assert "solver said" not in caplog.text  # nothing reached the root logger's handlers (the terminal)
+    logging.getLogger("cvxtopp.api").warning("after the run")  # the capture ends with the run
+    assert "after the run" in caplog.text

@@ -35,6 +35,20 @@ EXIT_OK, EXIT_BUG, EXIT_INPUT, EXIT_INACCURATE = 0, 1, 2, 3
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, the shell's convention for Ctrl-C
 EXIT_TERMINATED = 143  # 128 + SIGTERM
 
+#: The unit of every number in ``cvxtopp solve --json`` (also printed in the payload's ``units``).
+JSON_UNITS = {
+    "duration": "s",
+    "torque_jump": "fraction of tau_max: max_j |tau_j(k+1) - tau_j(k)| / tau_max_j over grid points",
+    "torque_rate": "tau_max/s: max_j |d tau_j/dt| / tau_max_j",
+    "grid_violation": "fraction of the limit, at the grid points",
+    "continuous_violation": "fraction of the limit, anywhere on the path (dense RNEA check)",
+    "build_time_s": "s",
+    "solve_time_s": "s",
+    "total_time_s": "s",
+    "s": "path coordinate (path units)",
+    "sd": "path velocity ds/dt (path units/s)",
+}
+
 ROBOTS = ("two-link", "arm6", "urdf:PATH")
 
 
@@ -280,6 +294,7 @@ def _solve_command(args: argparse.Namespace) -> int:
             "iterations": result.iterations,
             "friction_iterations": result.friction_iterations,
             "notes": list(result.notes),
+            "units": JSON_UNITS,
             "s": result.s.tolist(),
             "sd": result.sd.tolist(),
         }
@@ -292,11 +307,11 @@ def _solve_command(args: argparse.Namespace) -> int:
             + f"), solver {result.solver}: {result.status}"
         )
         print(f"  duration            {result.duration:.6f} s")
-        print(f"  torque_jump         {values['torque_jump']:.4g}")
-        print(f"  torque_rate         {values['torque_rate']:.4g} 1/s")
-        print(f"  grid_violation      {values['grid_violation']:.3g}")
+        print(f"  torque_jump         {values['torque_jump']:.4g} τmax (largest step between grid points)")
+        print(f"  torque_rate         {values['torque_rate']:.4g} τmax/s (largest |dτ/dt|)")
+        print(f"  grid_violation      {values['grid_violation']:.3g} of the limit (at the grid points)")
         cv = values["continuous_violation"]
-        print(f"  continuous_violation {cv:.3g} (RNEA on every interval; {result.feasibility})")
+        print(f"  continuous_violation {cv:.3g} of the limit (RNEA on every interval; {result.feasibility})")
         tm = result.timings
         parts = [("coefficients", tm.coefficients_s), ("build", tm.build_s), ("solve", tm.solve_s)]
         parts += [("smoothing", tm.smoothing_s)] if tm.smoothing_s else []

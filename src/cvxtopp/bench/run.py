@@ -69,8 +69,10 @@ def run_bench(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     # the closing line of the progress display (stderr), not library output
+    warned = sum(n.startswith("warning during the run") for n in notices)
     tqdm.write(
-        f"cvxtopp bench {suite.name}: {len(frame)} rows ({failed} failed) in {wall:.1f} s; report {report}",
+        f"cvxtopp bench {suite.name}: {len(frame)} rows ({failed} failed) in {wall:.1f} s; report {report}"
+        + (f" ({warned} warning(s) of the solvers, listed in its notices)" if warned else ""),
         file=sys.stderr,
     )
     return 0

@@ -49,6 +49,7 @@ from ..errors import CvxtoppError, InfeasibleError, InvalidInputError, SolverErr
 from ..feasibility import CONTINUOUS_LIMIT
 from ..problem import Problem
 from ..result import Result
+from .capture import WarningLog, capture
 from .peers import PEERS, peer_result
 from .results import (
     COLUMNS,
@@ -423,15 +424,17 @@ def _die_with_parent(parent_pid: int) -> None:  # pragma: no cover - runs in a c
 def _worker_init(caps: Capabilities, warm: bool, parent_pid: int = 0) -> None:  # pragma: no cover - child
     if parent_pid:
         _die_with_parent(parent_pid)
-    logging.getLogger("cvxtopp.formulations").setLevel(logging.ERROR)
     if warm:
-        warm_up(caps)
+        with capture():  # the warm-up's warnings are not the user's
+            warm_up(caps)
 
 
 def _unit_worker(
     scenario: Scenario, N: int, caps: Capabilities, dt: float, out: str
-) -> list[dict[str, object]]:  # pragma: no cover - runs in a child process
-    return run_unit(scenario, N, caps, dt=dt, out=Path(out))
+) -> tuple[list[dict[str, object]], list[str]]:  # pragma: no cover - runs in a child process
+    with capture(unit=f"{scenario.name} N={N}") as caught:
+        rows = run_unit(scenario, N, caps, dt=dt, out=Path(out))
+    return rows, caught.messages()
 
 
 # ----------------------------------------------------------------------------- suites
@@ -491,9 +494,7 @@ def run_suite(
     staging = out / PARTIAL_DIR  # the run's profiles, moved to out/profiles when it has finished
     shutil.rmtree(staging, ignore_errors=True)  # what an interrupted earlier run left
     rows: list[dict[str, object]] = []
-    form_log = logging.getLogger("cvxtopp.formulations")
-    old_level = form_log.level
-    form_log.setLevel(logging.ERROR)  # inaccurate statuses are in the rows; keep the bar readable
+    caught = WarningLog()
     bar = tqdm(total=total, desc=f"cvxtopp bench {suite.name}", unit="run", file=sys.stderr, disable=not progress)
 
     def on_row(row: dict[str, object]) -> None:
@@ -506,9 +507,11 @@ def run_suite(
         with logging_redirect_tqdm():
             if jobs <= 1:
                 if warm:
-                    warm_up(caps)
+                    with capture():  # the warm-up's warnings are not the user's
+                        warm_up(caps)
                 for scn, N in units:
-                    run_unit(scn, N, caps, dt=suite.dt, out=staging, on_row=on_row)
+                    with capture(caught, unit=f"{scn.name} N={N}"):  # warnings go to the report, not over the bar
+                        run_unit(scn, N, caps, dt=suite.dt, out=staging, on_row=on_row)
             else:
                 import multiprocessing
 
@@ -520,8 +523,10 @@ def run_suite(
                 try:
                     futures = [pool.submit(_unit_worker, scn, N, caps, suite.dt, str(staging)) for scn, N in units]
                     for fut in as_completed(futures):
-                        for row in fut.result():
+                        unit_rows, messages = fut.result()
+                        for row in unit_rows:
                             on_row(row)
+                        caught.add(messages)
                 except BaseException:  # KeyboardInterrupt, SIGTERM (the CLI raises), a failed worker: end them all
                     _terminate_pool(pool)
                     raise
@@ -529,10 +534,9 @@ def run_suite(
     finally:
         bar.close()
         writer.close()
-        form_log.setLevel(old_level)
     _publish(out, staging)
     frame = load_rows(out / RESULTS_CSV)
-    return frame, notices
+    return frame, notices + [f"warning during the run: {line}" for line in caught.lines()]
 
 
 def _terminate_pool(pool: ProcessPoolExecutor) -> None:
