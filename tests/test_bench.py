@@ -346,3 +346,30 @@ def test_library_warnings_go_to_the_notices_not_the_terminal(tmp_path: Path, mon
     assert "solver said" not in caplog.text  # nothing reached the root logger's handlers (the terminal)
     logging.getLogger("cvxtopp.api").warning("after the run")  # the capture ends with the run
     assert "after the run" in caplog.text
+
+
+def test_repeat_keeps_the_fastest_run_with_the_same_result(tmp_path: Path, monkeypatch) -> None:
+    calls: list[float] = []
+    real = runner._best_of
+
+    def counting(repeat, run):
+        def timed():
+            res = run()
+            calls.append(res.timings.total_s)
+            return res
+
+        return real(repeat, timed)
+
+    monkeypatch.setattr(runner, "_best_of", counting)
+    scn = suites.Scenario(
+        "c", "two-link", "circle", grids=(30,), methods=("socp",), smoothers=("none",), solvers=("CLARABEL",)
+    )
+    once, _ = runner.run_suite(suites.Suite("r", (scn,)), tmp_path / "a", peers=False, progress=False, warm=False)
+    calls.clear()
+    best, _ = runner.run_suite(
+        suites.Suite("r", (scn,)), tmp_path / "b", peers=False, progress=False, warm=False, repeat=3
+    )
+    assert len(calls) == 3 * len(best)
+    assert best["duration"].tolist() == once["duration"].tolist()
+    np.testing.assert_allclose(best["total_time_s"].iloc[0], min(calls[:3]), rtol=1e-12)
+    assert cli.main(["bench", "--quick", "--repeat", "0", "--out", str(tmp_path / "c")]) == 2

@@ -225,6 +225,9 @@ def make_parser() -> argparse.ArgumentParser:
     bench.add_argument("--peers", dest="peers", action="store_true", default=True, help="run peers if installed")
     bench.add_argument("--no-peers", dest="peers", action="store_false", help="skip peer tools")
     bench.add_argument("--jobs", type=int, default=1, help="parallel processes")
+    bench.add_argument(
+        "--repeat", type=int, default=1, metavar="K", help="run each task K times and keep the fastest (best of K)"
+    )
 
     report = sub.add_parser("report", help="rebuild the report from saved results", formatter_class=_HelpFormatter)
     report.add_argument("--from", dest="source", required=True, help="results CSV written by cvxtopp bench")

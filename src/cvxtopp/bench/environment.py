@@ -36,6 +36,7 @@ class RunInfo(TypedDict, total=False):
     dt: float
     wall_time_s: float
     jobs: int
+    repeat: int
     environment: dict[str, str]
     notices: list[str]
     scenarios: list[dict[str, object]]
@@ -99,7 +100,9 @@ def _scenario_dict(scn: Scenario) -> dict[str, object]:
     return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(scn).items()}
 
 
-def write_run_info(out: Path, suite: Suite, notices: list[str], *, wall_time_s: float, jobs: int) -> Path:
+def write_run_info(
+    out: Path, suite: Suite, notices: list[str], *, wall_time_s: float, jobs: int, repeat: int = 1
+) -> Path:
     """Record a run's environment, suite, notices and wall time in ``out/run_info.json``.
 
     Parameters
@@ -114,6 +117,8 @@ def write_run_info(out: Path, suite: Suite, notices: list[str], *, wall_time_s: 
         Wall time of the whole run [s].
     jobs : int
         Number of processes.
+    repeat : int
+        How often each task ran (its row keeps the fastest run).
 
     Returns
     -------
@@ -127,6 +132,7 @@ def write_run_info(out: Path, suite: Suite, notices: list[str], *, wall_time_s: 
         "dt": suite.dt,
         "wall_time_s": wall_time_s,
         "jobs": jobs,
+        "repeat": repeat,
         "environment": environment(),
         "notices": list(notices),
         "scenarios": [_scenario_dict(s) for s in suite.scenarios],

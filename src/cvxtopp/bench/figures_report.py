@@ -118,18 +118,19 @@ def phase_plane_sets_figure(problem: Problem, saved: SavedProfiles, path: Path, 
 
 
 def optimum_sdd_figure(problem: Problem, saved: SavedProfiles, path: Path, title: str) -> Path | None:
-    """Seed Fig. 7: s̈(s) of the toppra-lp (and socp) optimum, its three largest jumps marked Sp1–Sp3."""
+    """Seed Fig. 7: s̈(s) of the toppra-lp optimum and, in a second panel on the same axes, of the socp optimum
+    (the two coincide almost everywhere, so one panel would hide one of them); the three largest jumps of the
+    toppra-lp profile are marked Sp1–Sp3 in both."""
     ra = saved.profile("toppra-lp|none|CLARABEL")
     if ra is None:
         return None
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(8, 3.8))
-    s = ra.s
-    ax.step(s[:-1], ra.a, where="post", color="tab:green", lw=1.4, label="toppra-lp optimum")
     socp = saved.profile("socp|none|CLARABEL")
-    if socp is not None:
-        ax.step(socp.s[:-1], socp.a, where="post", color="tab:orange", lw=1.0, ls="--", label="socp optimum")
-    # mark the largest s̈ jumps of the toppra-lp profile, like the seed's Sp1–Sp3 (at least 5 % of the path apart)
+    curves = [("toppra-lp optimum", ra, "tab:green")] + ([("socp optimum", socp, "tab:orange")] if socp else [])
+    plt = pyplot()
+    fig, axes = plt.subplots(len(curves), 1, figsize=(8, 1.4 + 2.6 * len(curves)), sharex=True, sharey=True)
+    axes = np.atleast_1d(axes)
+    s = ra.s
+    # the largest s̈ jumps of the toppra-lp profile, like the seed's Sp1–Sp3 (at least 5 % of the path apart)
     jumps = np.abs(np.diff(ra.a))
     picked: list[int] = []
     for k in np.argsort(jumps)[::-1]:
@@ -137,21 +138,25 @@ def optimum_sdd_figure(problem: Problem, saved: SavedProfiles, path: Path, title
             break
         if all(abs(s[k + 1] - s[j + 1]) > 0.05 * (s[-1] - s[0]) for j in picked):
             picked.append(int(k))
-    for i, k in enumerate(sorted(picked)):
-        ax.axvline(s[k + 1], color="gray", lw=0.8, ls=":")
-        ax.annotate(
-            f"Sp{i + 1}",
-            (s[k + 1], ax.get_ylim()[1]),
-            xytext=(3, -12),
-            textcoords="offset points",
-            fontsize=9,
-            color="dimgray",
-        )
-    ax.set_xlabel("path coordinate s [m]" if problem.path.name == "circle" else "path coordinate s [–]")
-    ax.set_ylabel("path acceleration s̈ [m/s²]" if problem.path.name == "circle" else "path acceleration s̈ [1/s²]")
-    ax.set_xlim(s[0], s[-1])
-    ax.set_title(title)
-    ax.legend(loc="lower right")
+    circle = problem.path.name == "circle"
+    for ax, (label, prof, color) in zip(axes, curves, strict=True):
+        ax.step(prof.s[:-1], prof.a, where="post", color=color, lw=1.2, label=f"{label}, T = {prof.duration:.4f} s")
+        for i, k in enumerate(sorted(picked)):
+            ax.axvline(s[k + 1], color="gray", lw=0.8, ls=":")
+            ax.annotate(
+                f"Sp{i + 1}",
+                (s[k + 1], 1.0),
+                xycoords=("data", "axes fraction"),
+                xytext=(3, -12),
+                textcoords="offset points",
+                fontsize=9,
+                color="dimgray",
+            )
+        ax.set_ylabel("s̈ [m/s²]" if circle else "s̈ [1/s²]")
+        ax.legend(loc="lower right", fontsize=8)
+    axes[-1].set_xlabel("path coordinate s [m]" if circle else "path coordinate s [–]")
+    axes[-1].set_xlim(s[0], s[-1])
+    axes[0].set_title(title)
     return save_figure(fig, path)
 
 
@@ -195,28 +200,32 @@ def saved_smoothing_figures(problem: Problem, saved: SavedProfiles, folder: Path
 
 # ----------------------------------------------------------------------------- from the rows
 def times_figure(repro: pd.DataFrame, path: Path, title: str) -> Path | None:
-    """Seed Fig. 13: the times of the original, bezier and improved-bezier curves, ours beside the seed's."""
+    """Seed Fig. 13 as points: the times of the original, bezier and improved-bezier curves, ours (collocation, as
+    the seed, and certified) beside the seed's."""
     if repro.empty:
         return None
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 3.8))
     x = np.arange(len(repro))
-    width = 0.38
-    ours = ax.bar(x - width / 2, repro["ours"], width, color="tab:green", label="cvxtopp toppra-lp")
-    seed = ax.bar(x + width / 2, repro["seed"], width, color="tab:gray", label="seed (Fig. 13)")
-    for bars in (ours, seed):
-        for bar in bars:
-            h = bar.get_height()
-            if np.isfinite(h):
-                ax.annotate(f"{h:.4f}", (bar.get_x() + bar.get_width() / 2, h), ha="center", va="bottom", fontsize=8)
+    series = [("ours", "cvxtopp toppra-lp, collocation", "tab:green", "o", -0.12)]
+    if repro["ours, certified"].notna().any():
+        series.append(("ours, certified", "cvxtopp toppra-lp, certified", "tab:blue", "s", 0.0))
+    series.append(("seed", "seed (Fig. 13)", "tab:gray", "D", 0.12))
+    for column, label, color, marker, shift in series:
+        y = repro[column].to_numpy(float)
+        ax.plot(x + shift, y, ls="none", marker=marker, ms=7, color=color, label=label)
+        for xi, yi in zip(x + shift, y, strict=True):
+            if np.isfinite(yi):
+                ax.annotate(f"{yi:.4f}", (xi, yi), xytext=(0, 6), textcoords="offset points", ha="center", fontsize=7)
     ax.set_xticks(x, repro["curve"])
-    low = float(np.nanmin(np.concatenate([repro["ours"].to_numpy(float), repro["seed"].to_numpy(float)])))
-    high = float(np.nanmax(np.concatenate([repro["ours"].to_numpy(float), repro["seed"].to_numpy(float)])))
-    ax.set_ylim(low - 0.05 * (high - low + 0.02) - 0.02, high + 0.02)
+    ax.set_xlim(-0.5, len(repro) - 0.5)
+    low, high = ax.get_ylim()
+    ax.set_ylim(low, high + 0.12 * (high - low))  # room for the labels above the points
     ax.set_ylabel("trajectory time T [s]")
     ax.set_xlabel("curve")
     ax.set_title(title)
-    ax.legend(loc="upper left")
+    ax.grid(axis="y", alpha=0.3)
+    ax.legend(loc="upper left", fontsize=8)
     return save_figure(fig, path)
 
 
@@ -248,7 +257,9 @@ def runtime_figure(runtime: pd.DataFrame, slopes: dict[str, float], path: Path, 
             lw=1.3,
             label=f"{col} (slope {slopes[col]:.2f})" if np.isfinite(slopes.get(col, math.nan)) else f"{col} (1 N)",
         )
-    return _finish(fig, ax, path, title, "grid size N [intervals]", "runtime (coefficients + build + solve) [s]")
+    return _finish(
+        fig, ax, path, title, "grid size N [intervals]", "total_time_s (coefficients + build + solve + checks) [s]"
+    )
 
 
 def gap_figure(gaps: pd.DataFrame, path: Path, title: str) -> Path | None:
@@ -280,44 +291,37 @@ def gap_figure(gaps: pd.DataFrame, path: Path, title: str) -> Path | None:
 
 
 def tradeoff_figure(trade: pd.DataFrame, path: Path, title: str) -> Path | None:
-    """Duration penalty against torque_jump for every smoothed row (:func:`~cvxtopp.bench.tables.tradeoff_rows`)."""
+    """Duration penalty [%, linear] against torque_jump for every smoothed row
+    (:func:`~cvxtopp.bench.tables.tradeoff_rows`), one panel per base (the unsmoothed method it smooths)."""
     if trade.empty:
         return None
     plt = pyplot()
-    fig, ax = plt.subplots(figsize=(7.5, 4.5))
+    bases = sorted(str(b) for b in trade["base"].unique())
+    fig, axes = plt.subplots(1, len(bases), figsize=(4.6 * len(bases) + 1.8, 4.2), sharey=True, squeeze=False)
     styles = {
-        "bezier": ("tab:blue", "v"),
-        "improved-bezier": ("tab:red", "o"),
-        "smooth-socp": ("tab:purple", "D"),
-        "original": ("tab:gray", "x"),
+        "bezier": ("tab:blue", "v", 70),
+        "improved-bezier": ("tab:red", "o", 40),
+        "smooth-socp": ("tab:purple", "D", 22),
     }
-    sizes = {"bezier": 70, "improved-bezier": 40, "smooth-socp": 22}
-    for name, group in trade.groupby("curve"):
-        color, marker = styles.get(str(name), ("black", "."))
-        ax.scatter(
-            group["torque_jump"],
-            100.0 * group["penalty"],
-            facecolors="none" if name != "smooth-socp" else color,
-            edgecolors=color,
-            marker=marker,
-            s=sizes.get(str(name), 30),
-            label=f"{name} ({len(group)} runs)",
-        )
-    ax.set_xscale("log")
-    ax.set_yscale("symlog", linthresh=0.1)  # linear within ±0.1 %, logarithmic beyond: outliers stay visible
-    ax.axhline(0.0, color="black", lw=0.6)
-    values = 100.0 * trade["penalty"].to_numpy(dtype=float)
-    values = values[np.isfinite(values)]
-    if values.size:
-        ax.set_ylim(min(-0.05, 1.5 * values.min()), max(0.5, 1.8 * values.max()))
-    return _finish(
-        fig,
-        ax,
-        path,
-        title,
-        "torque_jump = max |Δτ_j| / τmax_j at grid points [–]",
-        "duration penalty T / T_original − 1 [%] (symlog)",
-    )
+    for ax, base in zip(axes[0], bases, strict=True):
+        for name, group in trade[trade["base"] == base].groupby("curve"):
+            color, marker, size = styles.get(str(name), ("black", ".", 30))
+            ax.scatter(
+                group["torque_jump"],
+                100.0 * group["penalty"],
+                facecolors="none" if name != "smooth-socp" else color,
+                edgecolors=color,
+                marker=marker,
+                s=size,
+                label=f"{name} ({len(group)} runs)",
+            )
+        ax.axhline(0.0, color="black", lw=0.6)
+        ax.set_title(f"{base} base", fontsize=10)
+        ax.set_xlabel("torque_jump = max |Δτ_j| / τmax_j [–]")
+        ax.legend(loc="upper right", fontsize=8)
+    axes[0, 0].set_ylabel("duration penalty T / T_base − 1 [%]")
+    fig.suptitle(title)
+    return save_figure(fig, path)
 
 
 def _circle_sweep(frame: pd.DataFrame) -> pd.DataFrame:

@@ -31,7 +31,9 @@ from .findings import feasibility_findings, findings
 from .results import COLUMNS, RESULTS_CSV, SavedProfiles, figure_unit, load_rows
 from .suites import build_path, build_robot
 from .tables import (
+    EQUAL_JUMP_REL,
     SEED_TIMES,
+    equal_jump_table,
     failure_table,
     feasibility_table,
     fit_slope,
@@ -45,7 +47,6 @@ from .tables import (
     runtime_table,
     socp_table,
     summary_table,
-    tradeoff_display,
     tradeoff_rows,
 )
 
@@ -115,7 +116,7 @@ def rebuild_report(csv_path: str | Path, out: str | Path | None = None) -> Path:
         atomic_write_text(out / RUN_INFO, json.dumps(info, indent=2, ensure_ascii=False) + "\n")
 
     tables = _Tables.of(frame)
-    written = _profile_figures(frame, info, src, figs, dt) + _row_figures(frame, tables, figs)
+    written = _profile_figures(frame, info, src, figs, dt) + _row_figures(frame, tables, figs, _repeats(info))
     readme = out / "README.md"
     atomic_write_text(readme, _markdown(frame, info, tables, written))
     return readme
@@ -165,7 +166,8 @@ def _profile_figures(frame: pd.DataFrame, info: RunInfo, src: Path, figs: Path, 
         (
             fr.optimum_sdd_figure,
             "fig07_sdd.png",
-            "Path acceleration s̈ of the optimum (seed Fig. 7), its three largest jumps marked Sp1–Sp3",
+            "Path acceleration s̈ of the toppra-lp and socp optima, one panel each (seed Fig. 7), the three"
+            " largest jumps marked Sp1–Sp3",
         ),
     )
     for fn, name, caption in drawn:
@@ -189,7 +191,15 @@ def _profile_figures(frame: pd.DataFrame, info: RunInfo, src: Path, figs: Path, 
     return written
 
 
-def _row_figures(frame: pd.DataFrame, tables: _Tables, figs: Path) -> list[tuple[str, str]]:
+def _repeats(info: RunInfo) -> str:
+    """How the runtimes were taken, for the captions."""
+    k = int(info.get("repeat", 1) or 1)
+    if k > 1:
+        return f"best of {k} runs per task"
+    return "one run per task (`cvxtopp bench --repeat K` keeps the best of K)"
+
+
+def _row_figures(frame: pd.DataFrame, tables: _Tables, figs: Path, repeats: str) -> list[tuple[str, str]]:
     """(file, caption) of the figures drawn from the rows (seed Fig. 13 and the sweeps over N)."""
     drawn: list[tuple[Path | None, str]] = []
     if not tables.repro.empty:
@@ -200,8 +210,9 @@ def _row_figures(frame: pd.DataFrame, tables: _Tables, figs: Path) -> list[tuple
                     figs / "fig13_times.png",
                     f"Time of the three curves, toppra-lp, circle {tables.repro_n}",
                 ),
-                f"Trajectory time of the original, bezier and improved-bezier curves, ours beside"
-                f" the seed's (seed Fig. 13), {tables.repro_n}; the time axis does not start at 0.",
+                f"Trajectory time of the original, bezier and improved-bezier curves, ours (collocation as the"
+                f" seed, and certified) beside the seed's (seed Fig. 13), {tables.repro_n}; points, on a time axis"
+                " that does not start at 0.",
             )
         )
     drawn.append(
@@ -223,7 +234,7 @@ def _row_figures(frame: pd.DataFrame, tables: _Tables, figs: Path) -> list[tuple
         drawn.append(
             (
                 fr.runtime_figure(tables.runtime, tables.slopes, figs / "runtime_vs_n.png", title),
-                "Runtime against N (log–log) with the least-squares slope per method.",
+                f"Runtime against N (log–log) with the least-squares slope per method; {repeats}.",
             )
         )
     if not tables.gaps.empty:
@@ -240,8 +251,10 @@ def _row_figures(frame: pd.DataFrame, tables: _Tables, figs: Path) -> list[tuple
         drawn.append(
             (
                 fr.tradeoff_figure(tables.trade, figs / "smoothing_tradeoff.png", title),
-                "Every smoothed run: duration penalty over its unsmoothed base against torque_jump"
-                " (smooth-socp against the toppra-lp base).",
+                "Every smoothed run: duration penalty [%] over its unsmoothed base against torque_jump, one panel"
+                " per base (smooth-socp against the toppra-lp base). Penalties below 0 are runs shorter than"
+                " their base: a toppra-lp greedy base that stalled short of the optimum, part of whose time the"
+                " smoother's local re-solve recovers.",
             )
         )
     return [(path.name, caption) for path, caption in drawn if path is not None]
@@ -257,8 +270,9 @@ def _markdown(frame: pd.DataFrame, info: RunInfo, tables: _Tables, figures: list
         " `benchmarks/`). toppra-lp rows run without the reachable sets; the sets of the phase-plane figure come"
         " from one extra run that no row counts. Definitions of every metric: `docs/design.md`, section"
         ' "Metrics" (`duration` T [s]; `gap` = T/T_socp − 1 against the SOCP with Clarabel on the same grid;'
-        " `torque_jump` = max |Δτ_j|/τmax_j at grid points; `torque_rate` [1/s]; `grid_violation` at the constraint"
-        " points; `continuous_violation` on every whole interval, τ re-evaluated by RNEA (the dense check);"
+        " `torque_jump` = max |Δτ_j|/τmax_j at grid points [fraction of τmax]; `torque_rate` = max |dτ_j/dt|/τmax_j"
+        " [τmax/s]; `grid_violation` [fraction of the limit] at the constraint points; `continuous_violation`"
+        " [fraction of the limit] on every whole interval, τ re-evaluated by RNEA (the dense check);"
         " `feasibility` certified when that is ≤ 1e-6, grid-only otherwise). Times are wall-clock seconds on a"
         " shared machine; `total_time_s` = coefficients + build + solve (+ smoothing) + the dense checks.",
         "",
@@ -315,7 +329,8 @@ def _markdown(frame: pd.DataFrame, info: RunInfo, tables: _Tables, figures: list
         lines += ["_Fewer than two grid sizes on the circle._", ""]
     else:
         lines += [
-            f"`total_time_s` [s] on `{tables.rt_scenario}`; last row: fitted slope of log t against log N.",
+            f"`total_time_s` [s] on `{tables.rt_scenario}` ({_repeats(info)}); last row: fitted slope of log t"
+            " against log N.",
             "",
             md_table(runtime_display(tables.runtime, tables.slopes)),
         ]
@@ -329,13 +344,20 @@ def _markdown(frame: pd.DataFrame, info: RunInfo, tables: _Tables, figures: list
     else:
         lines += ["`gap` here is against Clarabel on the same grid.", "", md_table(socp)]
 
-    if not tables.trade.empty:
+    equal = equal_jump_table(tables.trade)
+    if not equal.empty:
+        at_delta = int((equal["all at δ"] == "yes").sum())
         lines += ["## Smoothing at equal torque jump", ""]
         lines += [
-            "Penalty = T/T_base − 1 against the unsmoothed run of the same base; smooth-socp uses δ = the"
-            " torque_jump improved-bezier reached on the toppra-lp base.",
+            "Penalty = T/T_base − 1 against the unsmoothed run of the same base, at one torque jump δ per unit: the"
+            " torque_jump [fraction of τmax] improved-bezier reached on the toppra-lp base, which is also the δ"
+            " smooth-socp is given. A run whose jump is larger than δ (by more than"
+            f" {EQUAL_JUMP_REL:g} relative) shows its jump instead of a penalty; every run reached δ in {at_delta}"
+            f" of {len(equal)} units. A negative penalty is a smoothed run shorter than its base: the base is a"
+            " toppra-lp greedy profile that fell short of the optimum (a stall), and the smoother's local re-solve"
+            " recovers part of that time.",
             "",
-            md_table(tradeoff_display(tables.trade)),
+            md_table(equal),
         ]
 
     lines += ["## Summary over all scenarios", ""]

@@ -33,7 +33,7 @@ def run_bench(args: argparse.Namespace) -> int:
     args : argparse.Namespace
         The parsed options: ``suite`` (``default`` | ``quick`` | FILE), ``quick`` (the quick suite, over
         ``suite``), ``out`` (the folder, default ``reports``), ``peers`` (run the installed peers) and ``jobs``
-        (processes, ≥ 1).
+        (processes, ≥ 1), ``repeat`` (runs per task, ≥ 1; each row keeps the fastest).
 
     Returns
     -------
@@ -43,7 +43,7 @@ def run_bench(args: argparse.Namespace) -> int:
     Raises
     ------
     InvalidInputError
-        When ``jobs`` < 1 or the suite cannot be loaded.
+        When ``jobs`` or ``repeat`` < 1 or the suite cannot be loaded.
     """
     spec = "quick" if getattr(args, "quick", False) else str(getattr(args, "suite", "default"))
     suite = load_suite(spec)
@@ -60,9 +60,13 @@ def run_bench(args: argparse.Namespace) -> int:
     if not os.access(out, os.W_OK):
         raise InvalidInputError("--out", str(out), "folder is not writable")
     t0 = time.perf_counter()
-    frame, notices = run_suite(suite, out, peers=bool(getattr(args, "peers", True)), jobs=jobs)
+    repeat = getattr(args, "repeat", 1)
+    repeat = 1 if repeat is None else repeat
+    if isinstance(repeat, bool) or not isinstance(repeat, int) or repeat < 1:
+        raise InvalidInputError("--repeat", repeat, "must be an integer >= 1 (runs per task; the fastest is kept)")
+    frame, notices = run_suite(suite, out, peers=bool(getattr(args, "peers", True)), jobs=jobs, repeat=repeat)
     wall = time.perf_counter() - t0
-    write_run_info(out, suite, notices, wall_time_s=wall, jobs=jobs)
+    write_run_info(out, suite, notices, wall_time_s=wall, jobs=jobs, repeat=repeat)
     report = rebuild_report(out / RESULTS_CSV, out)
     failed = int((~frame["status"].isin(OK_STATUSES)).sum())
     log.info("bench %s: %d rows (%d failed) in %.1f s; report %s", suite.name, len(frame), failed, wall, report)

@@ -38,6 +38,7 @@ import warnings
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -248,8 +249,12 @@ def run_unit(
     dt: float = 1e-3,
     out: Path | None = None,
     on_row: Callable[[dict[str, object]], None] | None = None,
+    repeat: int = 1,
 ) -> list[dict[str, object]]:
     """Run every task of one unit; each finished row is passed to ``on_row`` and returned.
+
+    Each task runs ``repeat`` times and its row keeps the run with the smallest ``total_time_s`` (best of k:
+    the runtime without the machine's noise; the results of the repeats are the same).
 
     When ``N`` is in ``scenario.sets_at`` and ``out`` is given, the profiles (and toppra-lp's controllable and
     reachable sets, from an extra run not counted in any row) are saved to ``out/profiles/<scenario>__N<N>.npz``
@@ -289,16 +294,16 @@ def run_unit(
                 if task.kind == "solve":
                     options, note = task_options(task.method, results)
                     row["notes"] = note
-                    result = solve(problem, task.method, solver=task.solver, options=options)
+                    result = _best_of(repeat, partial(solve, problem, task.method, solver=task.solver, options=options))
                 elif task.kind == "smooth":
                     from ..smoothing import smooth
 
                     base = results.get(task.base)
                     if base is None:
                         raise InvalidInputError("base", task.base, "the base run failed; nothing to smooth")
-                    result = smooth(base, method=task.smoother)
+                    result = _best_of(repeat, partial(smooth, base, method=task.smoother))
                 else:
-                    result = peer_result(problem, task.method)
+                    result = _best_of(repeat, partial(peer_result, problem, task.method))
             before = row["notes"]
             _fill(row, result, dt, socp_T)
             if before:
@@ -335,6 +340,16 @@ def run_unit(
         arrays["s"] = problem.s
         save_profiles(out, profile_file(scenario, N), arrays)
     return rows
+
+
+def _best_of(repeat: int, run: Callable[[], Result]) -> Result:
+    """``run()`` ``repeat`` times; the result whose ``timings.total_s`` is the smallest."""
+    best = run()
+    for _ in range(repeat - 1):
+        again = run()
+        if again.timings.total_s < best.timings.total_s:
+            best = again
+    return best
 
 
 def _spec(method: str) -> MethodSpec:
@@ -430,10 +445,10 @@ def _worker_init(caps: Capabilities, warm: bool, parent_pid: int = 0) -> None:  
 
 
 def _unit_worker(
-    scenario: Scenario, N: int, caps: Capabilities, dt: float, out: str
+    scenario: Scenario, N: int, caps: Capabilities, dt: float, out: str, repeat: int
 ) -> tuple[list[dict[str, object]], list[str]]:  # pragma: no cover - runs in a child process
     with capture(unit=f"{scenario.name} N={N}") as caught:
-        rows = run_unit(scenario, N, caps, dt=dt, out=Path(out))
+        rows = run_unit(scenario, N, caps, dt=dt, out=Path(out), repeat=repeat)
     return rows, caught.messages()
 
 
@@ -471,13 +486,15 @@ def run_suite(
     progress: bool = True,
     warm: bool = True,
     caps: Capabilities | None = None,
+    repeat: int = 1,
 ) -> tuple[pd.DataFrame, list[str]]:
     """Run ``suite``, appending rows to ``out/results.csv.partial``, which replaces ``out/results.csv`` (atomically)
     once the suite has finished; returns (rows, notices). An interrupted run leaves ``results.csv`` untouched.
 
     ``warm`` runs :func:`warm_up` first (in every worker process with ``jobs`` > 1) so that runtimes exclude
     first-call costs. ``caps`` are the optional pieces to plan for (default: :func:`capabilities` detects
-    them, with ``peers``); a scenario or peer they lack is skipped with a one-line notice.
+    them, with ``peers``); a scenario or peer they lack is skipped with a one-line notice. ``repeat`` runs each
+    task that many times and keeps the fastest (:func:`run_unit`).
     """
     from tqdm import tqdm
     from tqdm.contrib.logging import logging_redirect_tqdm
@@ -511,7 +528,7 @@ def run_suite(
                         warm_up(caps)
                 for scn, N in units:
                     with capture(caught, unit=f"{scn.name} N={N}"):  # warnings go to the report, not over the bar
-                        run_unit(scn, N, caps, dt=suite.dt, out=staging, on_row=on_row)
+                        run_unit(scn, N, caps, dt=suite.dt, out=staging, on_row=on_row, repeat=repeat)
             else:
                 import multiprocessing
 
@@ -521,7 +538,9 @@ def run_suite(
                     max_workers=jobs, mp_context=ctx, initializer=_worker_init, initargs=(caps, warm, os.getpid())
                 )
                 try:
-                    futures = [pool.submit(_unit_worker, scn, N, caps, suite.dt, str(staging)) for scn, N in units]
+                    futures = [
+                        pool.submit(_unit_worker, scn, N, caps, suite.dt, str(staging), repeat) for scn, N in units
+                    ]
                     for fut in as_completed(futures):
                         unit_rows, messages = fut.result()
                         for row in unit_rows:

@@ -41,7 +41,8 @@ __all__ = [
     "runtime_table",
     "socp_table",
     "summary_table",
-    "tradeoff_display",
+    "EQUAL_JUMP_REL",
+    "equal_jump_table",
     "tradeoff_rows",
     "with_reference",
 ]
@@ -394,10 +395,36 @@ def socp_table(frame: pd.DataFrame) -> pd.DataFrame:
     return t.sort_values(["scenario", "N", "solver"])
 
 
-def tradeoff_display(trade: pd.DataFrame) -> pd.DataFrame:
-    """:func:`tradeoff_rows` formatted for the report."""
-    t = trade.copy()
-    t["penalty"] = t["penalty"].map(lambda v: pct(v, 3))
-    t["torque_jump"] = t["torque_jump"].map(lambda v: fmt(v, ".3g"))
-    t["grid_violation"] = t["grid_violation"].map(lambda v: fmt(v, ".2g"))
-    return t
+#: two torque jumps count as equal when they differ by less than this, relative
+EQUAL_JUMP_REL = 1e-3
+
+
+def equal_jump_table(trade: pd.DataFrame) -> pd.DataFrame:
+    """The smoothing penalty of every curve at one torque jump per unit, from :func:`tradeoff_rows`.
+
+    Per scenario and N, δ is the torque_jump improved-bezier reached on the toppra-lp base (the δ smooth-socp
+    is given). Each ``base + curve`` column holds that run's penalty T/T_base − 1 [%] when its own jump is
+    within :data:`EQUAL_JUMP_REL` of δ or below it; a run that left a larger jump shows that jump instead, so
+    that no penalty stands beside another reached at a different jump. ``all at δ`` says whether every run of
+    the unit reached δ.
+    """
+    if trade.empty:
+        return pd.DataFrame()
+    rows = []
+    for (scn, N), unit in trade.groupby(["scenario", "N"], sort=True):
+        ref = unit[(unit["curve"] == "improved-bezier") & (unit["base"] == "toppra-lp")]
+        if ref.empty:
+            continue
+        delta = float(ref["torque_jump"].iloc[0])
+        row: dict[str, object] = {"scenario": scn, "N": N, "δ [τmax]": fmt(delta, ".3g")}
+        reached = True
+        for _, r in unit.iterrows():
+            jump = float(r["torque_jump"])
+            if jump <= delta * (1 + EQUAL_JUMP_REL):
+                row[f"{r['base']} + {r['curve']}"] = pct(float(r["penalty"]), 3)
+            else:
+                reached = False
+                row[f"{r['base']} + {r['curve']}"] = f"(jump {jump:.3g})"
+        row["all at δ"] = "yes" if reached else "no"
+        rows.append(row)
+    return pd.DataFrame(rows).fillna("–")
