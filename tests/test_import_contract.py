@@ -21,6 +21,7 @@ PLACE = {
     "cvxtopp.errors": "errors",
     "cvxtopp.compiled": "errors",
     "cvxtopp.robot": "robot/path",
+    "cvxtopp.joints": "robot/path",
     "cvxtopp.rnea": "robot/path",
     "cvxtopp.path": "robot/path",
     "cvxtopp.trajectory": "robot/path",

@@ -76,16 +76,34 @@ def parse_limits(field: str, text: str | None, current: np.ndarray) -> np.ndarra
     return parse_vector(field, text, current.shape[0])
 
 
-def build_robot(spec: str) -> Robot:
-    """Robot from a ``--robot`` spec: ``two-link``, ``arm6`` or ``urdf:PATH``."""
+def build_robot(spec: str, torque_limit: str | None = None) -> Robot:
+    """Robot from a ``--robot`` spec: ``two-link``, ``arm6`` or ``urdf:PATH``.
+
+    ``torque_limit`` is the text of ``--torque-limit``: ``T1,T2,…`` [N·m] (or one value for all joints), the
+    symmetric limits ±T_j that replace the robot's own (a URDF's ``<limit effort>``); None keeps them.
+    """
     from .robot import Robot
 
-    if spec == "two-link":
-        return Robot.two_link()
-    if spec == "arm6":
-        return Robot.arm6()
-    if spec.startswith("urdf:"):
-        return Robot.from_urdf(spec[5:])
+    limits: object = None
+    if torque_limit is not None:
+        try:
+            values = [float(v) for v in torque_limit.split(",")]
+        except ValueError:
+            raise InvalidInputError(
+                "--torque-limit", torque_limit, "must be a number or a comma list of numbers"
+            ) from None
+        limits = values[0] if len(values) == 1 else values
+    try:
+        if spec == "two-link":
+            return Robot.two_link() if limits is None else Robot.two_link(limits)
+        if spec == "arm6":
+            return Robot.arm6() if limits is None else Robot.arm6(torque_limits=limits)
+        if spec.startswith("urdf:"):
+            return Robot.from_urdf(spec[5:], limits)
+    except InvalidInputError as exc:
+        if limits is None or exc.field != "torque_limits":
+            raise
+        raise InvalidInputError("--torque-limit", torque_limit, exc.reason) from None
     raise InvalidInputError("robot", spec, f"unknown robot; valid: {', '.join(ROBOTS)}")
 
 
@@ -135,6 +153,10 @@ def _add_problem_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--sd-start", type=float, default=0.0, help="ṡ at the start [path units/s]")
     p.add_argument("--sd-end", type=float, default=0.0, help="ṡ at the end [path units/s]")
+    p.add_argument(
+        "--torque-limit",
+        help="torque limits ±T1,T2,… [N·m] (or one value for all joints), replacing the robot's (URDF effort) limits",
+    )
     p.add_argument("--torque-scale", type=float, default=1.0, help="multiply the torque limits by F")
     p.add_argument("--coulomb", help="Coulomb friction F1,F2,… [N·m] (or one value for all joints)")
     p.add_argument("--viscous", help="viscous friction K1,K2,… [N·m·s/rad]")
@@ -223,7 +245,7 @@ def _solve_command(args: argparse.Namespace) -> int:
     from .api import solve
     from .problem import Problem
 
-    robot = apply_limit_options(build_robot(args.robot), args)
+    robot = apply_limit_options(build_robot(args.robot, args.torque_limit), args)
     path = build_path(args.path, robot)
     problem = Problem(robot, path, args.grid, scheme=args.scheme, sd_start=args.sd_start, sd_end=args.sd_end)
     options = _assignments(args.option, "--option")

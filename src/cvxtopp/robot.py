@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from . import rnea
+from . import joints, rnea
 from .errors import InvalidInputError, real, real_array
 
 log = logging.getLogger(__name__)
@@ -146,7 +146,9 @@ class Robot:
     Attributes
     ----------
     model : pinocchio.Model
-        Kinematics and inertia; gravity lives in ``model.gravity``.
+        Kinematics and inertia with one coordinate per joint (nq = nv = n); gravity lives in
+        ``model.gravity``. A model given with continuous joints is replaced by its equivalent with bounded
+        revolute joints (same axes, placements, inertias, limits and frames; see :mod:`cvxtopp.joints`).
     torque_lower, torque_upper : ndarray, shape (n,)
         Torque limits [N·m]; ``torque_lower < torque_upper``.
     coulomb : ndarray, shape (n,)
@@ -159,6 +161,9 @@ class Robot:
         |q̈_j| ≤ α_j [rad/s²]; ``inf`` means unlimited.
     name : str
         Label used in reports.
+    source_model : pinocchio.Model or None
+        The model as given when it had continuous joints (configuration (cos θ, sin θ) per such joint, see
+        :meth:`pinocchio_configuration`); None when ``model`` is the model as given.
     """
 
     model: pin.Model
@@ -169,14 +174,24 @@ class Robot:
     velocity_limits: np.ndarray = field(default_factory=lambda: np.zeros(0))
     acceleration_limits: np.ndarray = field(default_factory=lambda: np.zeros(0))
     name: str = "robot"
+    source_model: pin.Model | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.model, pin.Model):
             raise InvalidInputError("model", self.model, f"must be a pinocchio.Model, not {type(self.model).__name__}")
         _check_model(self.model, self.name)
+        joints.check_joints(self.model, self.name)
+        converted = joints.revolute_model(self.model)
+        if converted is not self.model:
+            object.__setattr__(self, "source_model", self.model)
+            object.__setattr__(self, "model", converted)
+        elif self.source_model is not None and (
+            not isinstance(self.source_model, pin.Model) or self.source_model.nv != self.model.nv
+        ):
+            raise InvalidInputError(
+                "source_model", self.source_model, f"must be a pinocchio.Model with nv={self.model.nv}"
+            )
         n = self.model.nv
-        if self.model.nq != n:
-            raise InvalidInputError("model", self.name, f"nq={self.model.nq} != nv={n}: only 1-DoF joints")
         lo = np.asarray(self.torque_lower, dtype=float).reshape(-1)
         hi = np.asarray(self.torque_upper, dtype=float).reshape(-1)
         if lo.shape != (n,) or hi.shape != (n,):
@@ -301,6 +316,7 @@ class Robot:
         if root.tag != "robot":
             raise InvalidInputError("urdf", str(path), f"root element is <{root.tag}>, not <robot>")
         _check_urdf_physics(root, str(path))
+        joints.check_urdf_mimic(root, str(path))
         messages: list[str] = []
         try:
             with _captured_stderr_fd(messages):
@@ -314,11 +330,18 @@ class Robot:
             log.warning("urdf parser said: %s", " ".join(messages[0].split()))
         if model.nv == 0:
             raise InvalidInputError("urdf", str(path), "has no movable joints")
+        name = name or model.name or path.stem
+        joints.check_joints(model, name)
         if torque_limits is None:
             effort = np.asarray(model.effortLimit, dtype=float)
-            if not (np.isfinite(effort).all() and (effort > 0).all()):
+            owner = joints.velocity_owners(model)
+            bad = list(dict.fromkeys(owner[i] for i in np.flatnonzero(~(np.isfinite(effort) & (effort > 0)))))
+            if bad:
                 raise InvalidInputError(
-                    "urdf", str(path), f"effort limits {effort.tolist()} unusable; pass torque_limits"
+                    "urdf",
+                    str(path),
+                    f"joint(s) {', '.join(map(repr, bad))} have no usable effort limit (<limit effort> is 0 or "
+                    f"missing; efforts {effort.tolist()}); pass torque_limits= (API) or --torque-limit (CLI)",
                 )
             torque_limits = effort
         if velocity_limits is None:
@@ -335,7 +358,7 @@ class Robot:
             viscous=viscous,
             velocity_limits=velocity_limits,
             acceleration_limits=acceleration_limits,
-            name=name or model.name or path.stem,
+            name=name,
         )
 
     @classmethod
@@ -371,6 +394,7 @@ class Robot:
             "velocity_limits": self.velocity_limits,
             "acceleration_limits": self.acceleration_limits,
             "name": self.name,
+            "source_model": self.source_model,
         }
         if "torque_limits" in changes:
             scaled = Robot.create(self.model, changes.pop("torque_limits"))
@@ -380,6 +404,14 @@ class Robot:
                 raise InvalidInputError("with_limits", key, f"unknown field; valid: {sorted(fields)}")
             fields[key] = np.zeros(0) if value is None else value
         return Robot(**fields)
+
+    def pinocchio_configuration(self, q: np.ndarray) -> np.ndarray:
+        """Joint angles ``q`` [rad or m], shape (P, n) or (n,), as configurations of the model as given.
+
+        For a robot with continuous joints these are configurations of :attr:`source_model`, shape (P, nq):
+        (cos θ, sin θ) for each continuous joint; otherwise ``q`` itself (a float copy).
+        """
+        return joints.configuration(self.model if self.source_model is None else self.source_model, q)
 
     def friction_torque(self, dq: np.ndarray) -> np.ndarray:
         """Friction torque f_c·sign(q̇) + K_v·q̇ for joint velocities ``dq`` of shape (..., n) [N·m]."""

@@ -47,7 +47,7 @@ class Scenario:
         Unique label used in tables and file names.
     robot : str
         ``two-link`` (seed eq. 24), ``arm6`` (shipped URDF), ``urdf:PATH`` or ``erd:NAME`` (example-robot-data:
-        ``ur5``, ``panda``, ``xarm7``; URDF effort and velocity limits, URDF friction ignored).
+        ``ur5``, ``panda``, ``xarm7``, ``kinova``; URDF effort and velocity limits, URDF friction ignored).
     path : str
         ``circle`` (the seed's circle, two-link only), ``random:SEED`` (seeded random waypoints, joint
         amplitude ±1 rad, kept inside the model's position limits) or ``waypoints:CSV``.

@@ -33,7 +33,7 @@ same structure::
 
     [[scenario]]
     name = "circle"
-    robot = "two-link"              # two-link | arm6 | urdf:PATH | erd:ur5 | erd:panda | erd:xarm7
+    robot = "two-link"              # two-link | arm6 | urdf:PATH | erd:ur5 | erd:panda | erd:xarm7 | erd:kinova
     path = "circle"                 # circle | random:SEED | waypoints:CSV
     grids = [100, 1000]
     sets_at = [1000]                # toppra-lp also computes the reachable sets here; profiles are kept
@@ -87,6 +87,7 @@ ERD_ROBOTS: dict[str, tuple[str, tuple[str, ...]]] = {
     "ur5": ("ur_description/urdf/ur5_robot.urdf", ()),
     "panda": ("panda_description/urdf/panda.urdf", ("panda_finger_joint1", "panda_finger_joint2")),
     "xarm7": ("xarm_description/urdf/xarm7.urdf", ()),
+    "kinova": ("kinova_description/robots/kinova.urdf", ()),  # three continuous joints
 }
 
 
@@ -365,7 +366,7 @@ def build_robot(scenario: Scenario) -> Robot:
     elif spec.startswith("erd:"):
         robot = _erd_robot(spec[4:])
     else:
-        raise InvalidInputError("robot", spec, "valid: two-link, arm6, urdf:PATH, erd:ur5|panda|xarm7")
+        raise InvalidInputError("robot", spec, f"valid: two-link, arm6, urdf:PATH, erd:{'|'.join(ERD_ROBOTS)}")
     n = robot.dof
     changes: dict[str, object] = {
         "coulomb": np.asarray(scenario.coulomb) if scenario.coulomb else np.zeros(n),
@@ -397,7 +398,8 @@ def build_path(scenario: Scenario, robot: Robot) -> JointPath:
         # arm6 / two-link keep ±1 rad: the same path as `cvxtopp solve --path random:SEED`
         lo = np.asarray(robot.model.lowerPositionLimit, dtype=float)
         hi = np.asarray(robot.model.upperPositionLimit, dtype=float)
-        finite = np.isfinite(lo) & np.isfinite(hi) & (hi > lo) & (hi - lo < 1e6)
+        finite = np.isfinite(lo) & np.isfinite(hi) & (hi > lo) & (hi - lo < 1e6)  # ±inf: a continuous joint
+        lo, hi = np.where(finite, lo, 0.0), np.where(finite, hi, 0.0)
         mid = np.where(finite, 0.5 * (lo + hi), 0.0)
         half = np.where(finite, np.minimum(1.0, 0.4 * (hi - lo)), 1.0)
         lower, upper = mid - half, mid + half
