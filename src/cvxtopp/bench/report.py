@@ -28,6 +28,7 @@ from ..trajectory import atomic_write_text
 from . import figures_report as fr
 from .environment import RUN_INFO, RunInfo, environment, known_scenarios, read_run_info, write_run_info
 from .findings import feasibility_findings, findings
+from .recommend import recommendations
 from .results import COLUMNS, RESULTS_CSV, SavedProfiles, figure_unit, load_rows
 from .suites import build_path, build_robot
 from .tables import (
@@ -277,6 +278,10 @@ def _markdown(frame: pd.DataFrame, info: RunInfo, tables: _Tables, figures: list
         " shared machine; `total_time_s` = coefficients + build + solve (+ smoothing) + the dense checks.",
         "",
     ]
+    advice = recommendations(frame, tables.trade, tables.repro)
+    if advice:
+        lines += ["## What to use", "", "Derived from the rows of this run; each line quotes the rows it rests on.", ""]
+        lines += [f"- {a}" for a in advice] + [""]
     wall = info.get("wall_time_s")
     if wall is not None:
         lines += [f"Run wall time: **{float(wall):.1f} s** with `--jobs {info.get('jobs', 1)}`; {len(frame)} rows.", ""]
