@@ -174,11 +174,11 @@ def test_sigint_to_the_bench_exits_130_without_traceback(tmp_path: Path) -> None
 @pytest.mark.parametrize(
     ("argv", "needles"),
     [
-        (["--viscous", "inf"], ("viscous=", "finite")),
-        (["--coulomb", "inf"], ("coulomb=", "finite")),
+        (["--viscous", "inf"], ("--viscous='inf'", "finite")),
+        (["--coulomb", "inf"], ("--coulomb='inf'", "finite")),
         (["--path", "random:-1"], ("path=", ">= 0")),
-        (["--method", "socp", "--max-jump", "0.1"], ("max_jump=", "unknown option of socp")),
-        (["--method", "toppra-lp", "--max-jump", "0.1"], ("max_jump=", "unknown option of toppra-lp")),
+        (["--method", "socp", "--max-jump", "0.1"], ("--max-jump=0.1", "unknown option of socp")),
+        (["--method", "toppra-lp", "--max-jump", "0.1"], ("--max-jump=0.1", "unknown option of toppra-lp")),
     ],
     ids=["viscous inf", "coulomb inf", "random:-1", "socp max-jump", "toppra-lp max-jump"],
 )
@@ -335,3 +335,19 @@ def test_a_tiny_dt_gives_a_short_message(capsys) -> None:
     code, _, err = run(["solve", *GRID, "--dt", "1e-300"], capsys)
     line = assert_one_line_error(code, err, "dt=1e-300", "samples")
     assert len(line) < 160
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["--method", "smooth-socp"], "--max-jump: smooth-socp needs --max-jump δ > 0"),
+        (["--dt", "0"], "--dt=0.0:"),
+        (["--grid", "1"], "--grid=1:"),
+        (["--smooth", "wiggly"], "--smooth='wiggly':"),
+    ],
+)
+def test_cli_errors_name_the_flag_not_the_api_field(capsys, argv: list[str], needle: str) -> None:
+    code, _, err = run(["solve", *argv, *(GRID if "--grid" not in argv else [])], capsys)
+    line = assert_one_line_error(code, err, needle)
+    for api in ("max_jump=", "dt=0", "grid=1", "smoother="):
+        assert f" {api}" not in line and f"error: {api}" not in line

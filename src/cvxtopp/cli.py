@@ -485,6 +485,40 @@ def _on_sigterm_raise() -> object:
         return None
 
 
+#: the library's name of a field → the option of ``cvxtopp solve`` that sets it (and its ``args`` attribute)
+FLAG_OF = {
+    "max_jump": ("--max-jump", "max_jump"),
+    "dt": ("--dt", "dt"),
+    "grid": ("--grid", "grid"),
+    "scheme": ("--scheme", "scheme"),
+    "sd_start": ("--sd-start", "sd_start"),
+    "sd_end": ("--sd-end", "sd_end"),
+    "torque_limits": ("--torque-limit", "torque_limit"),
+    "coulomb": ("--coulomb", "coulomb"),
+    "viscous": ("--viscous", "viscous"),
+    "velocity_limits": ("--vel-limit", "vel_limit"),
+    "acceleration_limits": ("--acc-limit", "acc_limit"),
+    "method": ("--method", "method"),
+    "solver": ("--solver", "solver"),
+    "smoother": ("--smooth", "smooth"),
+}
+
+
+def _in_flag_terms(exc: CvxtoppError, args: argparse.Namespace) -> str:
+    """The error's message, with a field that a ``cvxtopp solve`` option sets named by that option and shown with
+    the value as the user typed it (``--vel-limit='-1'``, not ``velocity_limits=array([-1., -1.])``)."""
+    if not (isinstance(exc, InvalidInputError) and args.command == "solve" and exc.field in FLAG_OF):
+        return str(exc)
+    flag, dest = FLAG_OF[exc.field]
+    reason = exc.reason.replace(f"{exc.field}=", f"{flag} ")
+    typed = getattr(args, dest, None)
+    shown = exc.value if typed is None else typed
+    if shown is None:
+        return f"{flag}: {reason}"
+    text = repr(shown)
+    return f"{flag}={text if len(text) <= 80 else text[:77] + '...'}: {reason}"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``cvxtopp`` console script; returns the exit code."""
     parser = make_parser()
@@ -502,7 +536,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except CvxtoppError as exc:
         if args.debug:
             traceback.print_exc()
-        print(f"cvxtopp: error: {exc}", file=sys.stderr)
+        print(f"cvxtopp: error: {_in_flag_terms(exc, args)}", file=sys.stderr)
         return EXIT_INPUT
     except _StdoutFailed as exc:
         if args.debug:
