@@ -36,6 +36,7 @@ PLACE = {
     "cvxtopp.smoothing": "smoothing",
     "cvxtopp.api": "smoothing",
     "cvxtopp.bench": "bench",
+    "cvxtopp.bench.writing": "bench",
     "cvxtopp.cli": "cli",
 }
 

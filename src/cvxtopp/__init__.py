@@ -9,7 +9,7 @@ from __future__ import annotations
 import logging
 
 from .api import available_methods, solve
-from .errors import CvxtoppError, InfeasibleError, InvalidInputError, SolverError
+from .errors import CvxtoppError, InfeasibleError, InvalidInputError, OutputError, SolverError
 from .metrics import Metrics, evaluate
 from .path import JointPath
 from .problem import Problem
@@ -28,6 +28,7 @@ __all__ = [
     "InvalidInputError",
     "JointPath",
     "Metrics",
+    "OutputError",
     "Problem",
     "Profile",
     "Result",

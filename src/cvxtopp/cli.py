@@ -1,7 +1,8 @@
 """Command line: ``cvxtopp solve`` and ``cvxtopp bench`` / ``cvxtopp report``.
 
-Exit codes: 0 success; 2 a :class:`~cvxtopp.errors.CvxtoppError` or a standard output that cannot be written
-(one line on stderr, no traceback unless ``--debug``); 3 an inaccurate solver status without
+Exit codes: 0 success; 2 a :class:`~cvxtopp.errors.CvxtoppError` (an output folder that cannot be written is an
+:class:`~cvxtopp.errors.OutputError` naming ``--out``) or a standard output that cannot be written (one line on
+stderr, no traceback unless ``--debug``); 3 an inaccurate solver status without
 ``--accept-inaccurate``; 130 interrupted (Ctrl-C); 143 terminated (SIGTERM; a bench ends its workers first);
 1 anything else (a bug, with its traceback).
 """
@@ -364,13 +365,18 @@ def _bench_command(args: argparse.Namespace) -> int:
 
 def _report_command(args: argparse.Namespace) -> int:
     from .bench.report import rebuild_report
+    from .bench.writing import output_errors
 
+    source = Path(args.source)
+    folder = Path(args.out) if args.out else source.parent
     try:
-        out = rebuild_report(Path(args.source), Path(args.out) if args.out else None)
+        with output_errors("--out", folder, "the previous report is unchanged"):
+            out = rebuild_report(source, folder)
     except InvalidInputError as exc:
-        if exc.field != "results_csv":
+        flag = {"results_csv": "--from", "out": "--out"}.get(exc.field)
+        if flag is None:
             raise
-        raise InvalidInputError("--from", exc.value, exc.reason) from exc
+        raise InvalidInputError(flag, exc.value, exc.reason) from exc
     print(f"report written to {out}")
     return EXIT_OK
 

@@ -5,7 +5,8 @@ Every exception carries the data that explains it, and its message names the off
     CvxtoppError
     ├── InvalidInputError   bad user input (field, value)
     ├── InfeasibleError     no admissible time law (grid index, s, binding joint)
-    └── SolverError         a solver ended in a status that is not a result (method, solver, stage, status)
+    ├── SolverError         a solver ended in a status that is not a result (method, solver, stage, status)
+    └── OutputError         an output could not be written: a full disk, a read-only place (field, value, reason)
 """
 
 from __future__ import annotations
@@ -97,6 +98,27 @@ class SolverError(CvxtoppError):
         where = f" at stage {self.stage}" if self.stage >= 0 else ""
         extra = f": {detail}" if detail else ""
         super().__init__(f"method={method} solver={solver}{where} ended with status {status!r}{extra}")
+
+
+class OutputError(CvxtoppError):
+    """An output could not be written (a full disk, a read-only place): the message names the option and the
+    folder, then the OS's reason, the file and what was left unchanged.
+
+    Parameters
+    ----------
+    field : str
+        The option that named the output, e.g. ``"--out"``.
+    value : Any
+        The folder or file it named.
+    reason : str
+        What failed, e.g. ``disk full (No space left on device) writing reports/results.csv.partial; …``.
+    """
+
+    def __init__(self, field: str, value: Any, reason: str) -> None:
+        self.field = field
+        self.value = value
+        self.reason = reason
+        super().__init__(f"{field}={str(value)!r}: {reason}")
 
 
 # ---------------------------------------------------------------------- argument checks of the entry points

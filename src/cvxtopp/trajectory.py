@@ -44,7 +44,8 @@ def atomic_write(path: str | Path, write: Callable[[Path], object], suffix: str 
       the system's temporary folder, whose bytes are then copied into ``path``. What cannot be opened for
       writing (a socket) raises the ``OSError`` of ``open``.
 
-    Returns the path written (the link's target for a link).
+    Returns the path written (the link's target for a link). An ``OSError`` of ``write`` that names no file (a
+    full disk under ``savefig``) is given ``path`` as its ``filename``.
     """
     path = Path(path)
     if path.is_symlink():
@@ -66,8 +67,10 @@ def atomic_write(path: str | Path, write: Callable[[Path], object], suffix: str 
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         tmp.unlink(missing_ok=True)
+        if isinstance(exc, OSError) and exc.filename is None:  # a writer's failed write names no file: ours
+            exc.filename = str(path)
         raise
     return path
 

@@ -187,7 +187,9 @@ def saved_smoothing_figures(problem: Problem, saved: SavedProfiles, folder: Path
         return []
     try:
         written = smoothing_figures(problem, original, bez, imp, folder)
-    except Exception as exc:  # a figure must not stop the report
+    except OSError:  # a file that cannot be written (a full disk) stops the report; the previous one stays
+        raise
+    except Exception as exc:  # a figure that cannot be drawn must not stop the report
         log.warning("smoothing figures failed: %s", exc)
         return []
     return [Path(p) for p in written or []]

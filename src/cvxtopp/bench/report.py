@@ -1,8 +1,10 @@
 """The benchmark report: ``README.md``, ``figures/*.png`` and the raw CSV, rebuilt from a results CSV.
 
 :func:`rebuild_report` needs only the results CSV (and, for the seed-style figures, the saved profiles under
-``profiles/`` and ``run_info.json`` next to it); it never solves anything. Every file is written atomically
-(temporary file in the same folder, then a rename). This module orchestrates the report; the pieces live in
+``profiles/`` and ``run_info.json`` next to it); it never solves anything. Every file is written to a temporary
+folder inside the report folder first and moved into place (one rename each) only when all are written
+(:func:`cvxtopp.bench.writing.staged_folder`), so a failure such as a full disk leaves the previous report.
+This module orchestrates the report; the pieces live in
 
 * :mod:`cvxtopp.bench.results` — the CSV schema, the rows and the saved profiles;
 * :mod:`cvxtopp.bench.environment` — ``run_info.json`` and the environment table;
@@ -48,6 +50,7 @@ from .tables import (
     tradeoff_display,
     tradeoff_rows,
 )
+from .writing import check_writable, staged_folder
 
 log = logging.getLogger(__name__)
 
@@ -99,26 +102,34 @@ def rebuild_report(csv_path: str | Path, out: str | Path | None = None) -> Path:
     -------
     Path
         The README written.
+
+    Raises
+    ------
+    InvalidInputError
+        When ``csv_path`` is not a results CSV (field ``results_csv``), or ``out`` cannot be created or written
+        (field ``out``), before anything is written.
+    OSError
+        When a file cannot be written (a full disk, a read-only place). The files are written to a temporary
+        folder inside ``out`` first and moved into place only when all are written, so the previous report
+        stays as it was.
     """
     csv_path = Path(csv_path)
     src = csv_path.parent
     out = Path(out) if out is not None else src
     frame = load_rows(csv_path)  # before anything is written: an input that is not a results CSV is refused
-    out.mkdir(parents=True, exist_ok=True)
+    check_writable(out, "out")  # then a folder that cannot be written, before the figures are drawn
     info = read_run_info(src)
-    figs = out / FIG_DIR
     dt = float(info.get("dt", 1e-3))
-
-    # raw CSV (normalised, atomic); the run's metadata travels with it
-    atomic_write_text(out / RESULTS_CSV, frame[list(COLUMNS)].to_csv(index=False))
-    if info and out.resolve() != src.resolve():
-        atomic_write_text(out / RUN_INFO, json.dumps(info, indent=2, ensure_ascii=False) + "\n")
-
     tables = _Tables.of(frame)
-    written = _profile_figures(frame, info, src, figs, dt) + _row_figures(frame, tables, figs)
-    readme = out / "README.md"
-    atomic_write_text(readme, _markdown(frame, info, tables, written))
-    return readme
+    with staged_folder(out) as stage:  # every file first, then each moved into place: a failure changes nothing
+        # raw CSV (normalised); the run's metadata travels with it
+        atomic_write_text(stage / RESULTS_CSV, frame[list(COLUMNS)].to_csv(index=False))
+        if info and out.resolve() != src.resolve():
+            atomic_write_text(stage / RUN_INFO, json.dumps(info, indent=2, ensure_ascii=False) + "\n")
+        figs = stage / FIG_DIR
+        written = _profile_figures(frame, info, src, figs, dt) + _row_figures(frame, tables, figs)
+        atomic_write_text(stage / "README.md", _markdown(frame, info, tables, written))
+    return out / "README.md"
 
 
 # ----------------------------------------------------------------------------- figures

@@ -1,7 +1,8 @@
 """The results of a benchmark run on disk: the ``results.csv`` schema and I/O, and the saved profiles.
 
-* :data:`COLUMNS` is the CSV / DataFrame schema, in order; :class:`RowWriter` appends rows to a CSV one flushed
-  line at a time, and :func:`load_rows` reads a CSV back (also one cut short by a killed run).
+* :data:`COLUMNS` is the CSV / DataFrame schema, in order; :class:`RowWriter` appends rows to a CSV one whole
+  line at a time (a failed write, such as on a full disk, leaves none of its line), and :func:`load_rows` reads
+  a CSV back (also one cut short by a killed run).
 * :func:`run_label` names a row's kind of run for the tables and figures.
 * :func:`save_profiles` writes the profiles of one unit to ``profiles/<scenario>__N<N>.npz``;
   :class:`SavedProfiles` and :func:`figure_unit` read them back for the report's figures.
@@ -156,7 +157,11 @@ def solved_rows(frame: pd.DataFrame) -> pd.DataFrame:
 
 # ----------------------------------------------------------------------------- CSV
 class RowWriter:
-    """Appends rows to a CSV, one ``write`` + flush per row, so an interrupted run keeps complete lines.
+    """Appends rows to a CSV, all or nothing: an interrupted run or a full disk leaves complete lines only.
+
+    Each row is encoded at once and written at the end of the file (``os.pwrite``, repeated while the OS takes
+    only part of it), then ``fsync``-ed. When a write or the ``fsync`` fails (a full disk), the file is cut back
+    to the rows before it and the ``OSError`` is raised, with the CSV as its ``filename``.
 
     Parameters
     ----------
@@ -167,23 +172,42 @@ class RowWriter:
     def __init__(self, path: Path) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._fh = open(self.path, "w", newline="", encoding="utf-8")  # closed in close()
-        self._write(list(COLUMNS))
+        self._fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o666)  # closed in close()
+        self._size = 0
+        try:
+            self._write(list(COLUMNS))
+        except BaseException:
+            self.close()
+            raise
 
     def _write(self, values: list[object]) -> None:
         buf = io.StringIO()
         csv.writer(buf, lineterminator="\n").writerow(values)
-        self._fh.write(buf.getvalue())
-        self._fh.flush()
-        os.fsync(self._fh.fileno())
+        data = memoryview(buf.getvalue().encode("utf-8"))
+        done = 0
+        try:
+            while done < len(data):
+                done += os.pwrite(self._fd, data[done:], self._size + done)
+            os.fsync(self._fd)
+        except OSError as exc:
+            try:
+                os.ftruncate(self._fd, self._size)
+            except OSError as again:  # pragma: no cover - truncating never needs space
+                log.warning("could not cut %s back to its complete rows: %s", self.path, again)
+            if exc.filename is None:
+                exc.filename = str(self.path)
+            raise
+        self._size += len(data)
 
     def write(self, row: dict[str, object]) -> None:
         """Append one row (missing columns are empty)."""
         self._write([_csv_value(row.get(c, "")) for c in COLUMNS])
 
     def close(self) -> None:
-        """Close the file."""
-        self._fh.close()
+        """Close the file (again: nothing)."""
+        if self._fd >= 0:
+            os.close(self._fd)
+            self._fd = -1
 
 
 def _csv_value(value: object) -> object:

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import logging
-import os
 import sys
 import time
 from pathlib import Path
@@ -16,9 +15,10 @@ from pathlib import Path
 from ..errors import InvalidInputError
 from .environment import write_run_info
 from .report import rebuild_report
-from .results import OK_STATUSES, RESULTS_CSV
+from .results import OK_STATUSES, PARTIAL_CSV, RESULTS_CSV
 from .runner import run_suite
 from .suites import load_suite
+from .writing import check_writable, output_errors
 
 log = logging.getLogger(__name__)
 
@@ -43,7 +43,11 @@ def run_bench(args: argparse.Namespace) -> int:
     Raises
     ------
     InvalidInputError
-        When ``jobs`` < 1 or the suite cannot be loaded.
+        When ``jobs`` < 1, the suite cannot be loaded, or ``out`` cannot be created or written (checked before
+        anything is solved).
+    OutputError
+        When writing fails during the run (a full disk): the message names ``--out``, the file and what is
+        unchanged. A row is written whole or not at all, and ``results.csv`` is replaced only by a finished run.
     """
     spec = "quick" if getattr(args, "quick", False) else str(getattr(args, "suite", "default"))
     suite = load_suite(spec)
@@ -52,18 +56,15 @@ def run_bench(args: argparse.Namespace) -> int:
     jobs = 1 if jobs is None else jobs
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise InvalidInputError("--jobs", jobs, "must be an integer >= 1 (the number of worker processes)")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        reason = "exists and is not a folder" if out.exists() and not out.is_dir() else f"cannot be created: {exc}"
-        raise InvalidInputError("--out", str(out), reason) from exc
-    if not os.access(out, os.W_OK):
-        raise InvalidInputError("--out", str(out), "folder is not writable")
+    check_writable(out, "--out")  # a read-only place or a full disk is refused before anything is solved
     t0 = time.perf_counter()
-    frame, notices = run_suite(suite, out, peers=bool(getattr(args, "peers", True)), jobs=jobs)
+    kept = f"the rows so far are in {PARTIAL_CSV}; the previous {RESULTS_CSV} and report are unchanged"
+    with output_errors("--out", out, kept):
+        frame, notices = run_suite(suite, out, peers=bool(getattr(args, "peers", True)), jobs=jobs)
     wall = time.perf_counter() - t0
-    write_run_info(out, suite, notices, wall_time_s=wall, jobs=jobs)
-    report = rebuild_report(out / RESULTS_CSV, out)
+    with output_errors("--out", out, f"{RESULTS_CSV} has the new rows; the previous report is unchanged"):
+        write_run_info(out, suite, notices, wall_time_s=wall, jobs=jobs)
+        report = rebuild_report(out / RESULTS_CSV, out)
     failed = int((~frame["status"].isin(OK_STATUSES)).sum())
     log.info("bench %s: %d rows (%d failed) in %.1f s; report %s", suite.name, len(frame), failed, wall, report)
     from tqdm import tqdm

@@ -8,7 +8,7 @@ then writes ``run_info.json`` and the report). It
 * runs the *units* (one scenario at one grid size) serially or in ``jobs`` processes, with a tqdm progress
   bar on stderr;
 * appends every row to ``OUT/results.csv.partial`` as soon as it exists
-  (:class:`~cvxtopp.bench.results.RowWriter`: one ``write`` per line, flushed), so a killed run keeps its
+  (:class:`~cvxtopp.bench.results.RowWriter`: each line whole or not at all), so a killed run keeps its
   finished rows and :func:`~cvxtopp.bench.results.load_rows` reloads them; its profiles go to
   ``OUT/run.partial/profiles``. Only a finished run moves them to ``OUT/profiles`` and replaces
   ``OUT/results.csv`` (atomically), so an interrupted re-run never touches the previous run's files;
