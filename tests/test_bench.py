@@ -350,7 +350,9 @@ def test_library_warnings_go_to_the_notices_not_the_terminal(tmp_path: Path, mon
 
 def test_repeat_keeps_the_fastest_run_with_the_same_result(tmp_path: Path, monkeypatch) -> None:
     calls: list[float] = []
-    real = runner._best_of
+    from cvxtopp.bench import unit
+
+    real = unit._best_of
 
     def counting(repeat, run):
         def timed():
@@ -360,7 +362,7 @@ def test_repeat_keeps_the_fastest_run_with_the_same_result(tmp_path: Path, monke
 
         return real(repeat, timed)
 
-    monkeypatch.setattr(runner, "_best_of", counting)
+    monkeypatch.setattr(unit, "_best_of", counting)
     scn = suites.Scenario(
         "c", "two-link", "circle", grids=(30,), methods=("socp",), smoothers=("none",), solvers=("CLARABEL",)
     )
