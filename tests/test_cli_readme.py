@@ -110,3 +110,21 @@ def test_readme_starts_with_the_two_commands() -> None:
     commands = re.findall(r"```bash\n(.*?)```", text, flags=re.S)
     assert commands[0].strip() == "pip install -e . && cvxtopp bench"
     assert commands[1].strip() == 'pip install -e ".[test]" && pytest'
+
+
+def test_readme_command_line_example_runs_verbatim_from_any_folder(tmp_path: Path) -> None:
+    import shutil
+    import subprocess
+    import sys
+
+    text = (ROOT / "README.md").read_text()
+    block = next(b for b in re.findall(r"```bash\n(.*?)```", text, flags=re.S) if "cvxtopp solve" in b)
+    exe = shutil.which("cvxtopp")
+    if exe is None:
+        pytest.skip("the cvxtopp console script is not on PATH")
+    env = {"PATH": f"{Path(sys.executable).parent}:/usr/bin:/bin", "HOME": str(tmp_path)}
+    done = subprocess.run(["bash", "-e", "-c", block], cwd=tmp_path, capture_output=True, text=True, env=env)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.count(": optimal") == 2 and "improved-bezier on arm6/my_path" in done.stdout
+    header = (tmp_path / "my_traj.csv").read_text().splitlines()[0]
+    assert header.startswith("t,s,")
