@@ -329,14 +329,16 @@ def test_example_robot_data_arms_load_with_urdf_limits() -> None:
 def test_library_warnings_go_to_the_notices_not_the_terminal(tmp_path: Path, monkeypatch, caplog) -> None:
     import logging
 
-    real = runner.run_unit
+    from cvxtopp.bench import executors
+
+    real = executors.run_unit
 
     def noisy(scn, N, *args, **kwargs):
         for _ in range(2):
             logging.getLogger("cvxtopp.api").warning("solver said %s", "almost")
         return real(scn, N, *args, **kwargs)
 
-    monkeypatch.setattr(runner, "run_unit", noisy)
+    monkeypatch.setattr(executors, "run_unit", noisy)
     scn = suites.Scenario(
         "c", "two-link", "circle", grids=(30,), methods=("socp",), smoothers=("none",), solvers=("CLARABEL",)
     )

@@ -247,7 +247,19 @@ def make_parser() -> argparse.ArgumentParser:
     bench.add_argument("--quick", action="store_true", help="the quick suite (a smoke test)")
     bench.add_argument("--peers", dest="peers", action="store_true", default=True, help="run peers if installed")
     bench.add_argument("--no-peers", dest="peers", action="store_false", help="skip peer tools")
-    bench.add_argument("--jobs", type=int, default=1, help="parallel processes")
+    bench.add_argument("--jobs", type=int, default=1, help="parallel processes (local), or the LocalCluster's workers")
+    bench.add_argument(
+        "--executor",
+        default="local",
+        metavar="SPEC",
+        help="local | dask (a LocalCluster of --jobs workers) | dask=tcp://HOST:PORT (a running dask scheduler)",
+    )
+    bench.add_argument(
+        "--no-resume",
+        dest="resume",
+        action="store_false",
+        help="run every unit, ignoring an interrupted run's results.csv.partial in --out",
+    )
     bench.add_argument(
         "--repeat", type=int, default=1, metavar="K", help="run each task K times and keep the fastest (best of K)"
     )

@@ -22,7 +22,15 @@ from .suites import builtin_suites
 
 log = logging.getLogger(__name__)
 
-__all__ = ["RUN_INFO", "RunInfo", "environment", "known_scenarios", "read_run_info", "write_run_info"]
+__all__ = [
+    "RUN_INFO",
+    "RunInfo",
+    "environment",
+    "known_scenarios",
+    "package_version",
+    "read_run_info",
+    "write_run_info",
+]
 
 RUN_INFO = "run_info.json"
 
@@ -42,7 +50,8 @@ class RunInfo(TypedDict, total=False):
     scenarios: list[dict[str, object]]
 
 
-def _version(dist: str) -> str:
+def package_version(dist: str) -> str:
+    """The installed version of the distribution ``dist``, or ``"not installed"``."""
     try:
         return version(dist)
     except PackageNotFoundError:
@@ -69,7 +78,7 @@ def environment() -> dict[str, str]:
         OS and the UTC date, in the report's order.
     """
     env = {
-        name: _version(dist)
+        name: package_version(dist)
         for name, dist in (
             ("cvxtopp", "cvxtopp"),
             ("cvxpy", "cvxpy"),

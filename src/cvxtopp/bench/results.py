@@ -37,6 +37,7 @@ __all__ = [
     "FLOAT_COLUMNS",
     "INT_COLUMNS",
     "OK_STATUSES",
+    "PARQUET_DIR",
     "PARTIAL_CSV",
     "PARTIAL_DIR",
     "PROFILE_DIR",
@@ -53,6 +54,8 @@ __all__ = [
 ]
 
 RESULTS_CSV = "results.csv"
+#: the same rows in Parquet, partitioned by scenario (``results.parquet/scenario=NAME/…``), when pyarrow is installed
+PARQUET_DIR = "results.parquet"
 #: the rows of a run in progress; renamed over :data:`RESULTS_CSV` only when the run has finished, so an
 #: interrupted re-run leaves the previous run's results untouched (and this file for inspection)
 PARTIAL_CSV = "results.csv.partial"
@@ -98,6 +101,7 @@ COLUMNS = (
     "max_jump",
     "profile_key",
     "notes",
+    "cvxtopp_version",
 )
 
 #: the columns read back as floats (an empty cell is NaN)
@@ -181,9 +185,19 @@ class RowWriter:
             raise
 
     def _write(self, values: list[object]) -> None:
+        self._write_lines([values])
+
+    def write_text(self, text: str) -> None:
+        """Append ``text``: whole CSV lines already encoded (rows kept from an interrupted run), in one write."""
+        self._write_bytes(text.encode("utf-8"))
+
+    def _write_lines(self, lines: list[list[object]]) -> None:
         buf = io.StringIO()
-        csv.writer(buf, lineterminator="\n").writerow(values)
-        data = memoryview(buf.getvalue().encode("utf-8"))
+        csv.writer(buf, lineterminator="\n").writerows(lines)
+        self._write_bytes(buf.getvalue().encode("utf-8"))
+
+    def _write_bytes(self, encoded: bytes) -> None:
+        data = memoryview(encoded)
         done = 0
         try:
             while done < len(data):
@@ -203,6 +217,10 @@ class RowWriter:
         """Append one row (missing columns are empty)."""
         self._write([_csv_value(row.get(c, "")) for c in COLUMNS])
 
+    def write_rows(self, rows: list[dict[str, object]]) -> None:
+        """Append ``rows`` (a unit's) in one write: all of them or, on a failure, none."""
+        self._write_lines([[_csv_value(row.get(c, "")) for c in COLUMNS] for row in rows])
+
     def close(self) -> None:
         """Close the file (again: nothing)."""
         if self._fd >= 0:
@@ -219,12 +237,13 @@ def _csv_value(value: object) -> object:
 
 
 def load_rows(path: str | Path) -> pd.DataFrame:
-    """Reload a results CSV, also one cut short by a killed run.
+    """Reload the results of a run: a CSV (also one cut short by a killed run) or a Parquet store.
 
     Parameters
     ----------
     path : str or Path
-        A CSV written by :class:`RowWriter`.
+        A CSV written by :class:`RowWriter`; a :data:`PARQUET_DIR` folder (:func:`write_parquet`); or a run's
+        folder, read from its :data:`PARQUET_DIR` when it has one, else from its :data:`RESULTS_CSV`.
 
     Returns
     -------
@@ -233,8 +252,12 @@ def load_rows(path: str | Path) -> pd.DataFrame:
         :data:`INT_COLUMNS` as integers, ``external`` as booleans. A trailing partial line is dropped.
     """
     path = Path(path)
+    if path.is_dir() and (path.name == PARQUET_DIR or (path / PARQUET_DIR).is_dir()):
+        return _typed(_read_parquet(path if path.name == PARQUET_DIR else path / PARQUET_DIR), path)
+    if path.is_dir() and (path / RESULTS_CSV).is_file():
+        path = path / RESULTS_CSV
     if path.is_dir():
-        raise InvalidInputError("results_csv", str(path), "is a folder, not a results CSV")
+        raise InvalidInputError("results_csv", str(path), f"is a folder without {RESULTS_CSV} or {PARQUET_DIR}")
     if not path.exists():
         raise InvalidInputError("results_csv", str(path), "file not found")
     try:
@@ -249,6 +272,51 @@ def load_rows(path: str | Path) -> pd.DataFrame:
         frame = pd.read_csv(io.StringIO(text), dtype=str, keep_default_na=False)
     except (pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
         raise InvalidInputError("results_csv", str(path), f"not a results CSV: {one_line(exc)}") from exc
+    return _typed(frame, path)
+
+
+def _read_parquet(folder: Path) -> pd.DataFrame:
+    try:
+        import pyarrow.parquet as pq
+    except ImportError as exc:
+        raise InvalidInputError(
+            "results_csv", str(folder), "reading Parquet needs pyarrow (pip install pyarrow)"
+        ) from exc
+    try:
+        frame = pq.read_table(folder).to_pandas()
+    except (OSError, ValueError) as exc:
+        raise InvalidInputError("results_csv", str(folder), f"unreadable Parquet: {one_line(exc)}") from exc
+    frame["scenario"] = frame["scenario"].astype(str)  # the partition column comes back as a category
+    return frame
+
+
+def write_parquet(frame: pd.DataFrame, folder: Path) -> Path:
+    """Write ``frame`` to ``folder`` (:data:`PARQUET_DIR`) partitioned by scenario, replacing it whole: the new
+    store is written beside it and swapped in by two renames. Returns the folder."""
+    import shutil
+    import tempfile
+
+    folder = Path(folder)
+    table = frame[list(COLUMNS)].copy()
+    for c in COLUMNS:
+        if c not in FLOAT_COLUMNS and c not in INT_COLUMNS and c != "external":
+            table[c] = table[c].astype(str)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))
+    old = folder.with_name(f".{folder.name}.old")
+    try:
+        table.to_parquet(tmp / "store", partition_cols=["scenario"], index=False)
+        shutil.rmtree(old, ignore_errors=True)
+        if folder.exists():
+            os.replace(folder, old)
+        os.replace(tmp / "store", folder)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+        shutil.rmtree(old, ignore_errors=True)
+    return folder
+
+
+def _typed(frame: pd.DataFrame, path: Path) -> pd.DataFrame:
+    """The rows with every column of :data:`COLUMNS`, typed (floats, integers with −1 for empty, booleans)."""
     absent = [c for c in REQUIRED_COLUMNS if c not in frame.columns]
     if absent:
         raise InvalidInputError(
@@ -258,7 +326,7 @@ def load_rows(path: str | Path) -> pd.DataFrame:
     for c in missing:
         frame[c] = ""
     for c in FLOAT_COLUMNS:
-        frame[c] = pd.to_numeric(frame[c].replace("", np.nan), errors="coerce")
+        frame[c] = pd.to_numeric(frame[c].replace("", np.nan), errors="coerce").astype(float)
     for c in INT_COLUMNS:
         number = pd.to_numeric(frame[c].replace("", np.nan), errors="coerce")
         frame[c] = number.where(np.isfinite(number) & (number == number.round())).fillna(-1).astype(int)

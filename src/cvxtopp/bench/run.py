@@ -14,6 +14,7 @@ from pathlib import Path
 
 from ..errors import InvalidInputError
 from .environment import write_run_info
+from .executors import make_executor
 from .report import rebuild_report
 from .results import OK_STATUSES, PARTIAL_CSV, RESULTS_CSV
 from .runner import run_suite
@@ -32,7 +33,9 @@ def run_bench(args: argparse.Namespace) -> int:
     ----------
     args : argparse.Namespace
         The parsed options: ``suite`` (``default`` | ``quick`` | FILE), ``quick`` (the quick suite, over
-        ``suite``), ``out`` (the folder, default ``reports``), ``peers`` (run the installed peers) and ``jobs``
+        ``suite``), ``out`` (the folder, default ``reports``), ``peers`` (run the installed peers),
+        ``executor`` (``local`` | ``dask`` | ``dask=tcp://host:port``), ``resume`` (resume an interrupted run in
+        ``out``) and ``jobs``
         (processes, ≥ 1), ``repeat`` (runs per task, ≥ 1; each row keeps the fastest).
 
     Returns
@@ -56,6 +59,7 @@ def run_bench(args: argparse.Namespace) -> int:
     jobs = 1 if jobs is None else jobs
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise InvalidInputError("--jobs", jobs, "must be an integer >= 1 (the number of worker processes)")
+    executor = make_executor(str(getattr(args, "executor", "local") or "local"), jobs)
     check_writable(out, "--out")  # a read-only place or a full disk is refused before anything is solved
     t0 = time.perf_counter()
     repeat = getattr(args, "repeat", 1)
@@ -64,7 +68,15 @@ def run_bench(args: argparse.Namespace) -> int:
         raise InvalidInputError("--repeat", repeat, "must be an integer >= 1 (runs per task; the fastest is kept)")
     kept = f"the rows so far are in {PARTIAL_CSV}; the previous {RESULTS_CSV} and report are unchanged"
     with output_errors("--out", out, kept):
-        frame, notices = run_suite(suite, out, peers=bool(getattr(args, "peers", True)), jobs=jobs, repeat=repeat)
+        frame, notices = run_suite(
+            suite,
+            out,
+            peers=bool(getattr(args, "peers", True)),
+            jobs=jobs,
+            repeat=repeat,
+            executor=executor,
+            resume=bool(getattr(args, "resume", True)),
+        )
     wall = time.perf_counter() - t0
     with output_errors("--out", out, f"{RESULTS_CSV} has the new rows; the previous report is unchanged"):
         write_run_info(out, suite, notices, wall_time_s=wall, jobs=jobs, repeat=repeat)

@@ -5,16 +5,14 @@ then writes ``run_info.json`` and the report). It
 
 * skips, with a one-line notice each, the scenarios whose extra is missing (example-robot-data) and the peers
   that are not importable (toppra, copp-py);
-* runs the *units* (one scenario at one grid size) serially or in ``jobs`` processes, with a tqdm progress
-  bar on stderr;
-* appends every row to ``OUT/results.csv.partial`` as soon as it exists
-  (:class:`~cvxtopp.bench.results.RowWriter`: each line whole or not at all), so a killed run keeps its
-  finished rows and :func:`~cvxtopp.bench.results.load_rows` reloads them; its profiles go to
-  ``OUT/run.partial/profiles``. Only a finished run moves them to ``OUT/profiles`` and replaces
-  ``OUT/results.csv`` (atomically), so an interrupted re-run never touches the previous run's files;
-* with ``jobs`` > 1, ends its worker processes whenever it ends: an exception (KeyboardInterrupt, or the CLI's
-  SIGTERM) terminates them, and on Linux each worker asks the kernel to kill it when the parent dies
-  (``PR_SET_PDEATHSIG``), so even a SIGKILL of the parent leaves none behind;
+* runs the *units* (one scenario at one grid size) through an executor (:mod:`cvxtopp.bench.executors`: this
+  process, ``jobs`` local processes, or a Dask cluster), with a tqdm progress bar on stderr;
+* appends each unit's rows to ``OUT/results.csv.partial`` as soon as the unit has finished
+  (:class:`~cvxtopp.bench.results.RowWriter`: the unit whole or not at all), so a killed run keeps its
+  finished units and the next run of the suite into ``OUT`` resumes it, running only the units it lacks; the
+  profiles go to ``OUT/run.partial/profiles``. Only a finished run moves them to ``OUT/profiles`` and replaces
+  ``OUT/results.csv`` (atomically), so an interrupted re-run never touches the previous run's files; with
+  pyarrow, the finished rows also go to ``OUT/results.parquet``, partitioned by scenario;
 * turns any failure into a row with its ``status`` and ``error`` — it never aborts the suite.
 
 The units and their tasks are in :mod:`cvxtopp.bench.unit` and :mod:`cvxtopp.bench.plan`.
@@ -22,23 +20,34 @@ The units and their tasks are in :mod:`cvxtopp.bench.unit` and :mod:`cvxtopp.ben
 
 from __future__ import annotations
 
+import csv
 import logging
 import os
 import shutil
 import sys
-import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 import pandas as pd
 
-from .capture import WarningLog, capture
+from .capture import WarningLog
+from .environment import package_version
+from .executors import Executor, LocalExecutor, UnitJob
 from .peers import PEERS, peer_result
 from .plan import Capabilities, Task, capabilities, plan_unit
-from .results import COLUMNS, PARTIAL_CSV, PARTIAL_DIR, PROFILE_DIR, RESULTS_CSV, RowWriter, load_rows
+from .results import (
+    COLUMNS,
+    PARQUET_DIR,
+    PARTIAL_CSV,
+    PARTIAL_DIR,
+    PROFILE_DIR,
+    RESULTS_CSV,
+    RowWriter,
+    load_rows,
+    write_parquet,
+)
 from .scenario import Scenario, Suite
 from .suites import missing_requirement
-from .unit import run_unit, warm_up
+from .unit import failed_rows, run_unit, warm_up
 
 log = logging.getLogger(__name__)
 
@@ -57,41 +66,6 @@ __all__ = [
     "run_unit",
     "warm_up",
 ]
-
-
-# ----------------------------------------------------------------------------- processes
-def _die_with_parent(parent_pid: int) -> None:  # pragma: no cover - runs in a child process
-    """Ask the kernel to SIGKILL this process when its parent dies (Linux ``PR_SET_PDEATHSIG``; elsewhere
-    nothing), and exit at once if the parent is already gone."""
-    if not sys.platform.startswith("linux"):
-        return
-    try:
-        import ctypes
-        import signal
-
-        libc = ctypes.CDLL(None, use_errno=True)
-        pr_set_pdeathsig = 1
-        libc.prctl(pr_set_pdeathsig, int(signal.SIGKILL), 0, 0, 0)
-    except (OSError, AttributeError):  # no libc / no prctl: the parent's shutdown still ends the workers
-        return
-    if os.getppid() != parent_pid:  # the parent died before the request took effect
-        os._exit(1)
-
-
-def _worker_init(caps: Capabilities, warm: bool, parent_pid: int = 0) -> None:  # pragma: no cover - child
-    if parent_pid:
-        _die_with_parent(parent_pid)
-    if warm:
-        with capture():  # the warm-up's warnings are not the user's
-            warm_up(caps)
-
-
-def _unit_worker(
-    scenario: Scenario, N: int, caps: Capabilities, dt: float, out: str, repeat: int
-) -> tuple[list[dict[str, object]], list[str]]:  # pragma: no cover - runs in a child process
-    with capture(unit=f"{scenario.name} N={N}") as caught:
-        rows = run_unit(scenario, N, caps, dt=dt, out=Path(out), repeat=repeat)
-    return rows, caught.messages()
 
 
 # ----------------------------------------------------------------------------- suites
@@ -119,6 +93,50 @@ def _environment_notices(suite: Suite, caps: Capabilities, peers: bool) -> tuple
     return runnable, notices
 
 
+def _planned_keys(scn: Scenario, N: int, caps: Capabilities) -> list[tuple[str, str]]:
+    return sorted((task.method, task.smoother) for task in plan_unit(scn, N, caps))
+
+
+def _completed_units(
+    partial: Path, planned: dict[tuple[str, int], list[tuple[str, str]]]
+) -> dict[tuple[str, int], list[str]]:
+    """The units of an interrupted run that finished: (scenario, N) → their CSV lines, as written.
+
+    A unit counts when its rows in ``partial`` are exactly its planned (method, smoother) pairs, all written by
+    this cvxtopp version; a unit cut short, from another version or not in this suite is run again.
+    """
+    try:
+        text = partial.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError):
+        return {}
+    lines = text.splitlines(keepends=True)
+    if lines and not lines[-1].endswith("\n"):
+        lines = lines[:-1]  # a trailing partial line is not a row
+    if not lines:
+        return {}
+    header = next(csv.reader([lines[0]]))
+    try:
+        col = {name: header.index(name) for name in ("scenario", "N", "method", "smoother", "cvxtopp_version")}
+    except ValueError:  # written by another schema
+        return {}
+    mine = package_version("cvxtopp")
+    found: dict[tuple[str, int], list[tuple[tuple[str, str], str]]] = {}
+    for line in lines[1:]:
+        values = next(csv.reader([line]), [])
+        if len(values) != len(header) or values[col["cvxtopp_version"]] != mine:
+            continue
+        try:
+            unit = (values[col["scenario"]], int(values[col["N"]]))
+        except ValueError:
+            continue
+        found.setdefault(unit, []).append(((values[col["method"]], values[col["smoother"]]), line))
+    return {
+        unit: [line for _, line in got]
+        for unit, got in found.items()
+        if unit in planned and sorted(key for key, _ in got) == planned[unit]
+    }
+
+
 def run_suite(
     suite: Suite,
     out: Path,
@@ -129,14 +147,20 @@ def run_suite(
     warm: bool = True,
     caps: Capabilities | None = None,
     repeat: int = 1,
+    executor: Executor | None = None,
+    resume: bool = True,
 ) -> tuple[pd.DataFrame, list[str]]:
-    """Run ``suite``, appending rows to ``out/results.csv.partial``, which replaces ``out/results.csv`` (atomically)
-    once the suite has finished; returns (rows, notices). An interrupted run leaves ``results.csv`` untouched.
+    """Run ``suite``, appending each unit's rows to ``out/results.csv.partial``, which replaces
+    ``out/results.csv`` (atomically) once the suite has finished; returns (rows, notices).
 
-    ``warm`` runs :func:`warm_up` first (in every worker process with ``jobs`` > 1) so that runtimes exclude
-    first-call costs. ``caps`` are the optional pieces to plan for (default: :func:`capabilities` detects
-    them, with ``peers``); a scenario or peer they lack is skipped with a one-line notice. ``repeat`` runs each
-    task that many times and keeps the fastest (:func:`run_unit`).
+    An interrupted run leaves ``results.csv`` untouched, and the next run of the suite into ``out`` resumes it:
+    with ``resume``, the units that the ``.partial`` file holds in full are kept and only the others run.
+    ``executor`` runs the units (default: :class:`~cvxtopp.bench.executors.LocalExecutor` with ``jobs``
+    processes, each warmed up first when ``warm``, so that runtimes exclude first-call costs). ``caps`` are the
+    optional pieces to plan for (default: :func:`capabilities` detects them, with ``peers``); a scenario or peer
+    they lack is skipped with a one-line notice. ``repeat`` runs each task that many times and keeps the fastest
+    (:func:`~cvxtopp.bench.unit.run_unit`). With pyarrow installed, the rows are also written to
+    ``out/results.parquet``, partitioned by scenario.
     """
     from tqdm import tqdm
     from tqdm.contrib.logging import logging_redirect_tqdm
@@ -147,77 +171,56 @@ def run_suite(
     scenarios, notices = _environment_notices(suite, caps, peers)
     for line in notices:
         log.warning(line)
-    units = [(scn, N) for scn in scenarios for N in scn.grids]
-    total = sum(len(plan_unit(scn, N, caps)) for scn, N in units)
-    writer = RowWriter(out / PARTIAL_CSV)
+    planned = {(scn.name, N): _planned_keys(scn, N, caps) for scn in scenarios for N in scn.grids}
+    partial = out / PARTIAL_CSV
     staging = out / PARTIAL_DIR  # the run's profiles, moved to out/profiles when it has finished
-    shutil.rmtree(staging, ignore_errors=True)  # what an interrupted earlier run left
-    rows: list[dict[str, object]] = []
+    kept = _completed_units(partial, planned) if resume else {}
+    if not kept:
+        shutil.rmtree(staging, ignore_errors=True)  # what an interrupted earlier run left
+    todo = [
+        UnitJob(scn, N, caps, suite.dt, str(staging), repeat)
+        for scn in scenarios
+        for N in scn.grids
+        if (scn.name, N) not in kept
+    ]
+    done = sum(len(lines) for lines in kept.values())
+    if kept:
+        notices.append(
+            f"resumed an interrupted run: {len(kept)} of {len(planned)} units ({done} rows) kept from"
+            f" {PARTIAL_CSV}, {len(todo)} run now"
+        )
+        log.warning(notices[-1])
+    writer = RowWriter(partial)
     caught = WarningLog()
-    bar = tqdm(total=total, desc=f"cvxtopp bench {suite.name}", unit="run", file=sys.stderr, disable=not progress)
-
-    def on_row(row: dict[str, object]) -> None:
-        writer.write(row)
-        rows.append(row)
-        bar.set_postfix_str(f"{row['scenario']} N={row['N']} {row['method']}", refresh=False)
-        bar.update(1)
-
+    total = sum(len(keys) for keys in planned.values())
+    desc = f"cvxtopp bench {suite.name}"
+    bar = tqdm(total=total, initial=done, desc=desc, unit="run", file=sys.stderr, disable=not progress)
     try:
+        writer.write_text("".join(line for lines in kept.values() for line in lines))
         with logging_redirect_tqdm():
-            if jobs <= 1:
-                if warm:
-                    with capture():  # the warm-up's warnings are not the user's
-                        warm_up(caps)
-                for scn, N in units:
-                    with capture(caught, unit=f"{scn.name} N={N}"):  # warnings go to the report, not over the bar
-                        run_unit(scn, N, caps, dt=suite.dt, out=staging, on_row=on_row, repeat=repeat)
-            else:
-                import multiprocessing
-
-                # spawn, not fork: the parent runs tqdm's monitor thread, and forking a threaded process is unsafe
-                ctx = multiprocessing.get_context("spawn")
-                pool = ProcessPoolExecutor(
-                    max_workers=jobs, mp_context=ctx, initializer=_worker_init, initargs=(caps, warm, os.getpid())
-                )
-                try:
-                    futures = [
-                        pool.submit(_unit_worker, scn, N, caps, suite.dt, str(staging), repeat) for scn, N in units
-                    ]
-                    for fut in as_completed(futures):
-                        unit_rows, messages = fut.result()
-                        for row in unit_rows:
-                            on_row(row)
-                        caught.add(messages)
-                except BaseException:  # KeyboardInterrupt, SIGTERM (the CLI raises), a failed worker: end them all
-                    _terminate_pool(pool)
-                    raise
-                pool.shutdown(wait=True)
+            for outcome in (executor or LocalExecutor(jobs=jobs, warm=warm)).run(todo):
+                job = outcome.job
+                rows = outcome.rows or failed_rows(job.scenario, job.N, caps, outcome.error or "no rows")
+                writer.write_rows(rows)  # the unit whole, or none of it
+                caught.add(outcome.messages)
+                bar.set_postfix_str(job.label, refresh=False)
+                bar.update(len(rows))
     finally:
         bar.close()
         writer.close()
     _publish(out, staging)
     frame = load_rows(out / RESULTS_CSV)
+    _write_parquet(frame, out)
     return frame, notices + [f"warning during the run: {line}" for line in caught.lines()]
 
 
-def _terminate_pool(pool: ProcessPoolExecutor) -> None:
-    """Cancel what has not started and end the worker processes now (not after their current unit)."""
-    processes = list((getattr(pool, "_processes", None) or {}).values())
-    pool.shutdown(wait=False, cancel_futures=True)
-    for proc in processes:
-        try:
-            proc.terminate()
-        except (OSError, ValueError, AttributeError):  # already gone / closed
-            pass
-    deadline = time.monotonic() + 5.0
-    for proc in processes:
-        try:
-            proc.join(timeout=max(0.0, deadline - time.monotonic()))
-            if proc.is_alive():
-                proc.kill()
-                proc.join(timeout=1.0)
-        except (OSError, ValueError, AttributeError):
-            pass
+def _write_parquet(frame: pd.DataFrame, out: Path) -> None:
+    """``out/results.parquet`` from the finished rows, when pyarrow is installed."""
+    try:
+        import pyarrow  # noqa: F401
+    except ImportError:
+        return
+    write_parquet(frame, out / PARQUET_DIR)
 
 
 def _publish(out: Path, staging: Path) -> None:

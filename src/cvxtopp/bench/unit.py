@@ -24,6 +24,7 @@ from ..errors import CvxtoppError, InfeasibleError, InvalidInputError, SolverErr
 from ..feasibility import CONTINUOUS_LIMIT
 from ..problem import Problem
 from ..result import Result
+from .environment import package_version
 from .peers import peer_result
 from .plan import Capabilities, Task, _spec, plan_unit, task_options
 from .results import COLUMNS, FLOAT_COLUMNS, one_line, profile_file, save_profiles
@@ -32,7 +33,7 @@ from .suites import build_path, build_robot
 
 log = logging.getLogger(__name__)
 
-__all__ = ["run_task", "run_unit", "warm_up"]
+__all__ = ["failed_rows", "run_task", "run_unit", "warm_up"]
 
 
 def _status_of(exc: BaseException) -> str:
@@ -66,6 +67,7 @@ def _base_row(scenario: Scenario, problem_or_none: Problem | None, N: int, task:
         iterations=0,
         friction_iterations=0,
         exchange_rounds=0,
+        cvxtopp_version=package_version("cvxtopp"),
     )
     return row
 
@@ -135,9 +137,7 @@ def run_unit(
         path = build_path(scenario, robot)
         problem = Problem(robot, path, N, scheme=scenario.scheme)
     except Exception as exc:  # the failure becomes rows
-        for task in tasks:
-            row = _base_row(scenario, None, N, task)
-            row.update(status=_status_of(exc), error=one_line(f"{type(exc).__name__}: {exc}"))
+        for row in failed_rows(scenario, N, caps, f"{type(exc).__name__}: {exc}", _status_of(exc)):
             emit(row)
         return rows
 
@@ -182,6 +182,18 @@ def run_unit(
         assert out is not None  # keep implies it
         arrays["s"] = problem.s
         save_profiles(out, profile_file(scenario, N), arrays)
+    return rows
+
+
+def failed_rows(
+    scenario: Scenario, N: int, caps: Capabilities, error: str, status: str = "error"
+) -> list[dict[str, object]]:
+    """One row per planned task of the unit, each with ``status`` and ``error``: a unit that could not run."""
+    rows = []
+    for task in plan_unit(scenario, N, caps):
+        row = _base_row(scenario, None, N, task)
+        row.update(status=status, error=one_line(error))
+        rows.append(row)
     return rows
 
 
