@@ -32,6 +32,7 @@ PLACE = {
     "cvxtopp.problem": "problem",
     "cvxtopp.scaling": "problem",
     "cvxtopp.certify": "problem",
+    "cvxtopp.wellposed": "problem",
     "cvxtopp.formulations": "formulations",
     "cvxtopp.smoothing": "smoothing",
     "cvxtopp.api": "smoothing",

@@ -13,16 +13,24 @@ from .certify import certified_solve, checked
 from .errors import InvalidInputError
 from .formulations import SolverSettings, available_methods, get_method
 from .formulations.base import InaccurateWarning
-from .metrics import grid_violation
+from .metrics import grid_violation, worst_grid_violation
 from .problem import Problem
 from .result import Result
+from .wellposed import check_magnitudes
 
 log = logging.getLogger(__name__)
 
-__all__ = ["solve", "available_methods", "GRID_VIOLATION_LIMIT"]
+__all__ = ["solve", "available_methods", "inaccuracy", "remedy", "GRID_VIOLATION_LIMIT"]
 
 #: a result whose limit rows are exceeded by more than this (normalised; docs/design.md, Metrics) is never "optimal".
 GRID_VIOLATION_LIMIT = 1e-6
+
+#: the settings that tighten each solver's tolerances (its own names), quoted when a result is inaccurate.
+TOLERANCE_SETTINGS = {
+    "CLARABEL": ("tol_feas", "tol_gap_abs", "tol_gap_rel"),
+    "SCS": ("eps_abs", "eps_rel"),
+    "OSQP": ("eps_abs", "eps_rel"),
+}
 
 
 def solve(
@@ -67,8 +75,8 @@ def solve(
     Raises
     ------
     InvalidInputError
-        An unknown method, option or setting (the message names it and lists the valid ones), or a value of
-        the wrong type.
+        An unknown method, option or setting (the message names it and lists the valid ones), a value of
+        the wrong type, or a limit that makes the problem meaningless (:func:`cvxtopp.wellposed.check_magnitudes`).
 
     Returns
     -------
@@ -76,8 +84,9 @@ def solve(
         Never ``None``: failures raise :class:`~cvxtopp.errors.CvxtoppError` subclasses. Every result is
         re-checked against the limits at the constraint points (``Result.grid_violation``); one that exceeds
         them by more than :data:`GRID_VIOLATION_LIMIT` (e.g. from a first-order solver) is marked
-        ``"inaccurate"`` with a note and an :class:`~cvxtopp.formulations.base.InaccurateWarning`, whatever the
-        solver said.
+        ``"inaccurate"`` with a note (what is exceeded, by how much, the remedy) and an
+        :class:`~cvxtopp.formulations.base.InaccurateWarning`, whatever the solver said — or, when the exact
+        diagnosis of its rows finds no admissible time law, raises that :class:`~cvxtopp.errors.InfeasibleError`.
     """
     from .scaling import solve_normalised  # solves on s/λ with max|q′| = 1 when that is better conditioned
 
@@ -93,6 +102,7 @@ def solve(
     spec = get_method(method)
     opts = spec.make_options(options, values=option_values)
     solver_settings = spec.make_settings(settings, solver)
+    check_magnitudes(problem)  # a limit that makes the problem meaningless is named before any solver runs
 
     def run(p: Problem) -> Result:
         return solve_normalised(p, lambda q: spec.run(q, solver, opts, solver_settings))
@@ -103,11 +113,74 @@ def solve(
     violation = grid_violation(result.problem, result.profile)
     result = replace(result, grid_violation=violation)
     if violation > GRID_VIOLATION_LIMIT:
-        msg = (
-            f"{result.method}/{result.solver}: the profile exceeds a limit by {violation:.3g} (relative to the"
-            f" limit) at the constraint points, although the solver said {result.solver_status!r}"
-        )
+        _raise_if_infeasible(result, violation)
+        msg = f"{result.method}/{result.solver}: {inaccuracy(result)}; {remedy(result)}"
         log.warning(msg)
         warnings.warn(msg, InaccurateWarning, stacklevel=2)
         result = replace(result, status="inaccurate", notes=(*result.notes, msg))
     return result
+
+
+def _raise_if_infeasible(result: Result, violation: float) -> None:
+    """Raise the diagnosis's InfeasibleError when a profile beyond the limits solves a problem that has none.
+
+    A solver can end "solved" (or "almost solved") at a point beyond its tolerances on a problem just past
+    the edge of feasibility, where a method that decides by empty sets (toppra-lp) raises InfeasibleError:
+    the exact diagnosis of the same rows decides for both. With viscous friction, which the diagnosis leaves
+    out, it is not conclusive, and the result stays "inaccurate".
+    """
+    from .diagnose import diagnose
+
+    if result.problem.rows.has_sqrt:
+        return
+    status = f"{result.solver_status}, but the limits are exceeded by {violation:.3g}"
+    diagnosis = diagnose(result.problem, result.method, result.solver, status)
+    if not diagnosis.feasible:
+        raise diagnosis.error()
+
+
+def _measured(result: Result) -> tuple[float, str, int, float] | None:
+    """The excess that made ``result`` inaccurate, when one was measured: at a constraint point, or between grid
+    points after a certified solve (kind "" and joint −1 there); None when only the solver's status did."""
+    worst = worst_grid_violation(result.problem, result.profile)
+    if worst[0] > GRID_VIOLATION_LIMIT:
+        return worst
+    if result.feasibility == "grid-only" and result.settings.get("certify"):
+        return float(result.continuous_excess), "", -1, float("nan")
+    return None
+
+
+def inaccuracy(result: Result) -> str:
+    """Why ``result`` is ``"inaccurate"``: what is exceeded, by how much, against which tolerance."""
+    from .feasibility import CONTINUOUS_LIMIT
+
+    said = f"the solver said {result.solver_status!r}"
+    measured = _measured(result)
+    if measured is None:
+        return f"{said}: its solution meets only the solver's reduced ('almost solved') tolerances"
+    excess, kind, joint, s = measured
+    if s != s:  # between grid points
+        return (
+            f"{said}, but between grid points a limit is exceeded by {excess:.3g} of itself"
+            f" (tolerance {CONTINUOUS_LIMIT:.0e})"
+        )
+    limit = f"the {kind} limit" if kind else "a limit"
+    where = f"{limit} of joint {joint + 1}" if joint >= 0 else limit
+    return (
+        f"{said}, but the profile exceeds {where} by {excess:.3g} of the limit near s={s:.3g} (at a constraint"
+        f" point; tolerance {GRID_VIOLATION_LIMIT:.0e})"
+    )
+
+
+def remedy(result: Result, flags: bool = False) -> str:
+    """What to do about an inaccurate ``result``: another solver, tighter tolerances where an excess was measured;
+    with ``flags`` as ``cvxtopp solve`` options (and --accept-inaccurate)."""
+    solver = result.solver.upper()
+    names = TOLERANCE_SETTINGS.get(solver, ()) if _measured(result) is not None else ()
+    if flags:
+        out = [] if solver == "CLARABEL" else ["--solver CLARABEL"]
+        out += [" ".join(f"--setting solver_options.{name}=1e-9" for name in names[:2])] if names else []
+        return "pass " + ", or ".join([*out, "--accept-inaccurate to accept it"])
+    out = [] if solver == "CLARABEL" else ["use the solver CLARABEL"]
+    out += [f"tighten {result.solver}'s tolerances (solver_options {', '.join(names)})"] if names else []
+    return " or ".join(out)

@@ -97,7 +97,7 @@ def _worst(problem: Problem, check: ContinuousCheck) -> str:
     """ "the <kind> limit of joint j is exceeded by x (relative) at s=…": where ``check`` found its worst excess."""
     k, theta, (kind, joint) = check.where_worst()
     s = problem.s[k] + theta * (problem.s[k + 1] - problem.s[k])
-    return f"the {kind} limit of joint {joint} is exceeded by {check.worst:.3g} (relative) at s={s:.6g}"
+    return f"the {kind} limit of joint {joint + 1} is exceeded by {check.worst:.3g} (relative) at s={s:.6g}"
 
 
 def exchange_points(check: ContinuousCheck) -> InteriorPoints:

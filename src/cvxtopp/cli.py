@@ -240,9 +240,10 @@ def _solve_command(args: argparse.Namespace) -> int:
         settings["solver_options"] = solver_options
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        result = solve(
-            problem, method=args.method, solver=args.solver, options=options, settings=settings, certify=args.certify
-        )
+        try:
+            result = solve(problem, args.method, args.solver, options=options, settings=settings, certify=args.certify)
+        except InvalidInputError as exc:
+            raise _as_flag(exc, args) from exc
         if args.smooth != "none":
             from .smoothing import smooth
 
@@ -313,12 +314,25 @@ def _solve_command(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
     if result.status == "inaccurate" and not args.accept_inaccurate:
-        print(
-            f"cvxtopp: inaccurate solver status {result.solver_status!r}; pass --accept-inaccurate to accept it",
-            file=sys.stderr,
-        )
+        from .api import inaccuracy, remedy
+
+        print(f"cvxtopp: inaccurate result: {inaccuracy(result)}; {remedy(result, flags=True)}", file=sys.stderr)
         return EXIT_INACCURATE
     return EXIT_OK
+
+
+#: the Robot field each limit option sets → that option's attribute in the parsed args (the option: --attr-name)
+_LIMIT_FLAGS = {"torque_limits": "torque_scale", "coulomb": "coulomb", "viscous": "viscous"}
+_LIMIT_FLAGS |= {"velocity_limits": "vel_limit", "acceleration_limits": "acc_limit"}
+
+
+def _as_flag(exc: InvalidInputError, args: argparse.Namespace) -> InvalidInputError:
+    """``exc`` about a field a limit option set, re-expressed with that option and the text given to it."""
+    attr = _LIMIT_FLAGS.get(exc.field, "")
+    given = getattr(args, attr) if attr else None
+    if given is None or (attr == "torque_scale" and given == 1.0):
+        return exc
+    return InvalidInputError("--" + attr.replace("_", "-"), given, f"{exc.reason} (API: {exc.field})")
 
 
 def _assignments(items: list[str], flag: str) -> dict[str, object]:

@@ -33,7 +33,7 @@ import dataclasses
 import functools
 import logging
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 from scipy.optimize import linprog
@@ -75,7 +75,12 @@ class Diagnosis:
         Smallest normalised violation t* of the limits needed at that stage (0 when feasible).
     hold_excess : float
         For torque: (|τ needed at rest| − limit)/τmax of the binding joint, > 0 when the joint cannot hold
-        the robot still there (against gravity, and Coulomb friction under the conservative convention).
+        the robot still there or start to move (gravity plus the Coulomb friction of the start of motion).
+    gravity_excess : float
+        The part of that due to gravity alone: (|g| − limit)/τmax, > 0 when gravity alone exceeds the limit.
+    gravity, friction, torque_limit : float
+        For torque with hold_excess > 0: the binding joint's gravity torque g, its Coulomb friction f_c at the
+        start of motion (signed, as it adds to g) and the limit g + f_c exceeds [N·m] (nan otherwise).
     sd_start, sd_end : float
         The problem's boundary ṡ [path units/s], quoted in messages.
     note : str
@@ -93,6 +98,10 @@ class Diagnosis:
     limit: str = ""
     excess: float = 0.0
     hold_excess: float = 0.0
+    gravity_excess: float = 0.0
+    gravity: float = float("nan")
+    friction: float = float("nan")
+    torque_limit: float = float("nan")
     sd_start: float = 0.0
     sd_end: float = 0.0
     note: str = ""
@@ -119,20 +128,14 @@ class Diagnosis:
         limit = f"{self.limit} limit" if self.limit else "limits"
         if self.kind == "feasible":
             return f"{who}the solver reports infeasibility, but the diagnosis found an admissible time law"
-        if self.kind == "stage":
-            if self.limit == "torque" and self.hold_excess > 0:
-                text = (
-                    f"torque limit of {joint} too small to hold the robot against gravity "
-                    f"(exceeded by {self.hold_excess:.3g}·τmax at rest), and no admissible (s̈, ṡ²) exists there"
-                )
-            else:
-                text = (
-                    f"no admissible (s̈, ṡ²) at this point: the {limit} of {joint} must be exceeded by {self.excess:.3g}"
-                )
-        elif self.kind == "reachability" and self.limit == "torque" and self.hold_excess > 0:
+        hold = self.limit == "torque" and self.hold_excess > 0
+        if self.kind == "stage" and hold:
+            text = f"{self._hold_text(joint)}, and no admissible (s̈, ṡ²) exists there"
+        elif self.kind == "stage":
+            text = f"no admissible (s̈, ṡ²) at this point: the {limit} of {joint} must be exceeded by {self.excess:.3g}"
+        elif self.kind == "reachability" and hold:
             text = (
-                f"torque limit of {joint} too small to hold the robot against gravity (exceeded by"
-                f" {self.hold_excess:.3g}·τmax at rest), and no admissible step exists from the states reachable"
+                f"{self._hold_text(joint)}, and no admissible step exists from the states reachable"
                 f" from ṡ_start={self.sd_start:g} (the limit would be exceeded by {self.excess:.3g})"
             )
         elif self.kind == "reachability":
@@ -146,6 +149,21 @@ class Diagnosis:
                 f" (binding: {limit} of {joint}, excess {self.excess:.3g})"
             )
         return who + text + (f"; {self.note}" if self.note else "")
+
+    def _hold_text(self, joint: str) -> str:
+        """Why the binding joint cannot stay at rest or start to move: gravity alone, or friction with gravity."""
+        if self.gravity_excess > 0 or not abs(self.friction) > 0:  # gravity alone (or no friction data)
+            excess = self.gravity_excess if self.gravity_excess > 0 else self.hold_excess
+            return (
+                f"torque limit of {joint} too small to hold the robot against gravity "
+                f"(exceeded by {excess:.3g}·τmax at rest)"
+            )
+        return (
+            f"Coulomb friction f_c={abs(self.friction):.3g} N·m of {joint} (with gravity {self.gravity:.3g} N·m: τ ="
+            f" {self.gravity + self.friction:.3g} N·m at the start of motion) exceeds the torque limit"
+            f" {abs(self.torque_limit):.3g} N·m by {self.hold_excess:.3g}·τmax: the joint cannot move (lower the"
+            " Coulomb friction (--coulomb) or raise the torque limit (--torque-scale))"
+        )
 
     def error(self) -> CvxtoppError:
         """The exception to raise: InfeasibleError (or SolverError when the diagnosis found it feasible)."""
@@ -234,10 +252,24 @@ class _Stages:
             return float(res.x[2]), -1, ""
         if i < 2 * r:
             row = i % r
+            if self.kind[row] == "interior":
+                return (float(res.x[2]), *_interior_channel(self.problem, k, row - self.kind.index("interior")))
             return float(res.x[2]), int(self.joint[row]), self.kind[row]
         if i == 2 * r:  # the velocity bound at k+1
             return float(res.x[2]), _velocity_joint(self.problem, k + 1), "velocity"
         return float(res.x[2]), -1, ""
+
+
+def _interior_channel(problem: Problem, k: int, column: int) -> tuple[int, str]:
+    """(joint, limit kind) of the interior point in column ``column`` of stage k (Problem._interior_rows ranks
+    the points of a stage by channel, then θ)."""
+    pts = problem.interior
+    mine = np.flatnonzero(pts.stage == k)
+    mine = mine[np.lexsort((pts.theta[mine], pts.channel[mine]))]
+    if not 0 <= column < mine.size:
+        return -1, ""
+    kind, joint = problem.channels[int(pts.channel[mine[column]])]
+    return joint, kind
 
 
 def _velocity_joint(problem: Problem, index: int) -> int:
@@ -250,14 +282,40 @@ def _velocity_joint(problem: Problem, index: int) -> int:
     return j if bound[j] <= problem.b_upper[index] * (1 + 1e-9) else -1
 
 
-def _hold_excess(problem: Problem, k: int, joint: int) -> float:
-    """Normalised excess of the torque row of ``joint`` at rest (u = x = 0) at stage k (≤ 0: it holds)."""
+class Hold(NamedTuple):
+    """Why a torque row fails at rest (see :func:`hold_at_rest`); the Diagnosis fields of the same names."""
+
+    hold_excess: float = 0.0
+    gravity_excess: float = 0.0
+    gravity: float = float("nan")
+    friction: float = float("nan")
+    torque_limit: float = float("nan")
+
+
+def hold_at_rest(problem: Problem, k: int, joint: int) -> Hold:
+    """Why the torque row of ``joint`` at stage k fails at rest (u = x = 0).
+
+    ``hold_excess`` is the normalised excess of the row at rest (0: it holds), which includes the Coulomb
+    friction of the start of motion; ``gravity_excess`` the excess of gravity alone.
+    """
     rows = problem.rows
     sel = [i for i, (kd, j) in enumerate(zip(rows.kind, rows.joint, strict=True)) if kd == "torque" and j == joint]
     if not sel:
-        return 0.0
-    i = sel[0]
-    return float(max(rows.lo[k, i], -rows.hi[k, i], 0.0))
+        return Hold()
+    i = sel[0]  # the row at the stage's own constraint point, problem.points[k]
+    lo, hi, scale = float(rows.lo[k, i]), float(rows.hi[k, i]), float(rows.scale[i])
+    excess = max(lo, -hi, 0.0)
+    if excess <= 0.0:
+        return Hold()
+    robot = problem.robot
+    g = float(problem.points.g[k, joint])
+    lower, upper = float(robot.torque_lower[joint]), float(robot.torque_upper[joint])
+    # hi = (upper − g − f_up)/scale, lo = (lower − g − f_lo)/scale: the friction shift of the side that fails
+    limit = upper if -hi >= lo else lower
+    friction = upper - g - hi * scale if -hi >= lo else lower - g - lo * scale
+    if robot.coulomb[joint] == 0.0:
+        friction = 0.0  # not the rounding of (limit − g − row bound)
+    return Hold(excess, max(g - upper, lower - g, 0.0) / scale, g, friction, limit)
 
 
 # ---------------------------------------------------------------------------------------------- diagnosis
@@ -291,8 +349,8 @@ def diagnose(problem: Problem, method: str = "", solver: str = "", status: str =
 
     def located(kind: str, k: int, xlo: float, xhi: float, target: tuple[float, float] | None = None) -> Diagnosis:
         t, joint, limit = stages.minimax(k, xlo, xhi, target)
-        hold = _hold_excess(problem, k, joint) if limit == "torque" else 0.0
-        return diagnosis(kind, k, float(problem.s[k]), joint, limit, t, hold)
+        hold = hold_at_rest(problem, k, joint) if limit == "torque" else Hold()
+        return diagnosis(kind, k, float(problem.s[k]), joint, limit, t, *hold)
 
     # 1–2. reachable sets from b_0; where they admit no step, is there any admissible pair at all?
     N = problem.N

@@ -75,6 +75,23 @@ def grid_violation(problem: Problem, profile: Profile) -> float:
     return max(float(rows.max(initial=0.0)), float(velocity_excess(profile.b, problem.b_upper).max(initial=0.0)))
 
 
+def worst_grid_violation(problem: Problem, profile: Profile) -> tuple[float, str, int, float]:
+    """(excess, limit kind, joint (0-based, −1 unknown), s) of the largest :func:`grid_violation` excess."""
+    rows = problem.rows.violation(profile.a, problem.b_hat(profile.b))
+    vel = velocity_excess(profile.b, problem.b_upper)
+    if vel.size and (not rows.size or vel.max() > rows.max()):
+        k = int(np.argmax(vel))
+        dq = np.abs(problem.nodes.dq[k])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            joint = int(np.argmin(np.where(dq > 0, problem.robot.velocity_limits / dq, np.inf)))
+        return float(vel[k]), "velocity", joint, float(problem.s[k])
+    if not rows.size:
+        return 0.0, "", -1, float("nan")
+    k, i = (int(v) for v in np.unravel_index(int(np.argmax(rows)), rows.shape))
+    kind, joint = problem.rows.kind[i], int(problem.rows.joint[i])
+    return float(rows[k, i]), kind if kind != "interior" else "", joint, float(problem.points.s[k])
+
+
 def continuous_violation(problem: Problem, profile: Profile) -> float:
     """Max relative limit excess anywhere between (and at) the grid points, by the dense RNEA check."""
     return dense_check(problem, profile).worst
