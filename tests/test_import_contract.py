@@ -33,12 +33,14 @@ PLACE = {
     "cvxtopp.problem": "problem",
     "cvxtopp.scaling": "problem",
     "cvxtopp.certify": "problem",
+    "cvxtopp.wellposed": "problem",
     "cvxtopp.formulations": "formulations",
     "cvxtopp.smoothing": "smoothing",
     "cvxtopp.api": "smoothing",
     "cvxtopp.bench": "bench",
     "cvxtopp.bench.writing": "bench",
     "cvxtopp.cli": "cli",
+    "cvxtopp.cli_terminal": "cli",
 }
 
 

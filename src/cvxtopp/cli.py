@@ -12,10 +12,8 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import os
 import signal
 import sys
-import threading
 import traceback
 import warnings
 from collections.abc import Sequence
@@ -24,6 +22,7 @@ from typing import TYPE_CHECKING, NoReturn, TextIO, cast
 
 import numpy as np
 
+from .cli_terminal import GuardedStdout, StdoutFailed, Terminated, in_flag_terms, on_sigterm_raise, silence_stdout
 from .errors import CvxtoppError, InvalidInputError
 
 if TYPE_CHECKING:
@@ -292,9 +291,7 @@ def _solve_command(args: argparse.Namespace) -> int:
         settings["solver_options"] = solver_options
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        result = solve(
-            problem, method=args.method, solver=args.solver, options=options, settings=settings, certify=args.certify
-        )
+        result = solve(problem, args.method, args.solver, options=options, settings=settings, certify=args.certify)
         if args.smooth != "none":
             from .smoothing import smooth
 
@@ -366,10 +363,9 @@ def _solve_command(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
     if result.status == "inaccurate" and not args.accept_inaccurate:
-        print(
-            f"cvxtopp: inaccurate solver status {result.solver_status!r}; pass --accept-inaccurate to accept it",
-            file=sys.stderr,
-        )
+        from .api import inaccuracy, remedy
+
+        print(f"cvxtopp: inaccurate result: {inaccuracy(result)}; {remedy(result, flags=True)}", file=sys.stderr)
         return EXIT_INACCURATE
     return EXIT_OK
 
@@ -441,102 +437,6 @@ COMMANDS = {
 }
 
 
-class _StdoutFailed(Exception):
-    """Writing to standard output failed (a closed pipe, a full disk): an output problem, not a bug."""
-
-    def __init__(self, error: OSError) -> None:
-        self.error = error
-        super().__init__(str(error))
-
-
-class _GuardedStdout:
-    """Standard output whose write and flush failures raise :class:`_StdoutFailed` (everything else delegated)."""
-
-    def __init__(self, stream: TextIO) -> None:
-        self._stream = stream
-
-    def write(self, text: str) -> int:
-        try:
-            return self._stream.write(text)
-        except OSError as exc:
-            raise _StdoutFailed(exc) from exc
-
-    def flush(self) -> None:
-        try:
-            self._stream.flush()
-        except OSError as exc:
-            raise _StdoutFailed(exc) from exc
-
-    def __getattr__(self, name: str) -> object:
-        return getattr(self._stream, name)
-
-
-def _silence_stdout(stream: TextIO) -> None:
-    """After a failed write: point the process's stdout at /dev/null, so that the interpreter's final flush of
-    what is still buffered neither fails again nor changes the exit code."""
-    if stream is not sys.__stdout__:
-        return
-    try:
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, stream.fileno())
-        os.close(devnull)
-    except (OSError, ValueError):  # no file descriptor behind it: nothing will be flushed to it either
-        pass
-
-
-class _Terminated(BaseException):
-    """SIGTERM arrived. A BaseException like KeyboardInterrupt, so that no ``except Exception`` (a failed run
-    becomes a row in the bench) swallows it and every ``finally`` runs: the bench ends its workers."""
-
-
-def _raise_terminated(signum: int, frame: object) -> NoReturn:
-    raise _Terminated(signum)
-
-
-def _on_sigterm_raise() -> object:
-    """Make SIGTERM raise :class:`_Terminated` in the main thread; returns the old handler (None: unchanged)."""
-    if threading.current_thread() is not threading.main_thread():
-        return None
-    try:
-        return signal.signal(signal.SIGTERM, _raise_terminated)
-    except (ValueError, OSError):  # signals unavailable here
-        return None
-
-
-#: the library's name of a field → the option of ``cvxtopp solve`` that sets it (and its ``args`` attribute)
-FLAG_OF = {
-    "max_jump": ("--max-jump", "max_jump"),
-    "dt": ("--dt", "dt"),
-    "grid": ("--grid", "grid"),
-    "scheme": ("--scheme", "scheme"),
-    "sd_start": ("--sd-start", "sd_start"),
-    "sd_end": ("--sd-end", "sd_end"),
-    "torque_limits": ("--torque-limit", "torque_limit"),
-    "coulomb": ("--coulomb", "coulomb"),
-    "viscous": ("--viscous", "viscous"),
-    "velocity_limits": ("--vel-limit", "vel_limit"),
-    "acceleration_limits": ("--acc-limit", "acc_limit"),
-    "method": ("--method", "method"),
-    "solver": ("--solver", "solver"),
-    "smoother": ("--smooth", "smooth"),
-}
-
-
-def _in_flag_terms(exc: CvxtoppError, args: argparse.Namespace) -> str:
-    """The error's message, with a field that a ``cvxtopp solve`` option sets named by that option and shown with
-    the value as the user typed it (``--vel-limit='-1'``, not ``velocity_limits=array([-1., -1.])``)."""
-    if not (isinstance(exc, InvalidInputError) and args.command == "solve" and exc.field in FLAG_OF):
-        return str(exc)
-    flag, dest = FLAG_OF[exc.field]
-    reason = exc.reason.replace(f"{exc.field}=", f"{flag} ")
-    typed = getattr(args, dest, None)
-    shown = exc.value if typed is None else typed
-    if shown is None:
-        return f"{flag}: {reason}"
-    text = repr(shown)
-    return f"{flag}={text if len(text) <= 80 else text[:77] + '...'}: {reason}"
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``cvxtopp`` console script; returns the exit code."""
     parser = make_parser()
@@ -545,8 +445,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s"
     )
     stdout = sys.stdout
-    sys.stdout = cast(TextIO, _GuardedStdout(stdout))
-    old_sigterm = _on_sigterm_raise()
+    sys.stdout = cast(TextIO, GuardedStdout(stdout))
+    old_sigterm = on_sigterm_raise()
     try:
         code = COMMANDS[args.command](args)
         sys.stdout.flush()  # a full disk or a closed pipe shows here, while the error can still be reported
@@ -554,12 +454,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except CvxtoppError as exc:
         if args.debug:
             traceback.print_exc()
-        print(f"cvxtopp: error: {_in_flag_terms(exc, args)}", file=sys.stderr)
+        print(f"cvxtopp: error: {in_flag_terms(exc, args)}", file=sys.stderr)
         return EXIT_INPUT
-    except _StdoutFailed as exc:
+    except StdoutFailed as exc:
         if args.debug:
             traceback.print_exc()
-        _silence_stdout(stdout)
+        silence_stdout(stdout)
         reason = "broken pipe (the reader closed it)" if isinstance(exc.error, BrokenPipeError) else str(exc.error)
         print(f"cvxtopp: error: standard output cannot be written: {reason}", file=sys.stderr)
         return EXIT_INPUT
@@ -568,7 +468,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             traceback.print_exc()
         print("cvxtopp: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
-    except _Terminated:
+    except Terminated:
         if args.debug:
             traceback.print_exc()
         print("cvxtopp: terminated", file=sys.stderr)
