@@ -49,7 +49,7 @@ JSON_UNITS = {
     "sd": "path velocity ds/dt (path units/s)",
 }
 
-ROBOTS = ("two-link", "arm6", "urdf:PATH")
+ROBOTS = ("two-link", "arm6", "urdf:PATH", "erd:NAME")
 
 
 def parse_vector(field: str, text: str | None, n: int) -> np.ndarray | None:
@@ -114,6 +114,11 @@ def build_robot(spec: str, torque_limit: str | None = None) -> Robot:
             return Robot.arm6() if limits is None else Robot.arm6(torque_limits=limits)
         if spec.startswith("urdf:"):
             return Robot.from_urdf(spec[5:], limits)
+        if spec.startswith("erd:"):
+            from .bench.suites import _erd_robot
+
+            robot = _erd_robot(spec[4:])
+            return robot if limits is None else robot.with_limits(torque_limits=limits)
     except InvalidInputError as exc:
         if limits is None or exc.field != "torque_limits":
             raise
@@ -121,10 +126,16 @@ def build_robot(spec: str, torque_limit: str | None = None) -> Robot:
     raise InvalidInputError("robot", spec, f"unknown robot; valid: {', '.join(ROBOTS)}")
 
 
-def build_path(spec: str, robot: Robot) -> JointPath:
-    """JointPath from a ``--path`` spec: ``circle``, ``waypoints:CSV`` or ``random:SEED``."""
+def build_path(spec: str, robot: Robot, robot_spec: str = "") -> JointPath:
+    """JointPath from a ``--path`` spec: ``circle``, ``waypoints:CSV`` or ``random:SEED``; on an ``erd:`` robot,
+    ``random:SEED`` is the benchmark's path (inside the model's position limits), so a row can be re-run."""
     from .path import JointPath
 
+    if robot_spec.startswith("erd:"):
+        from .bench.scenario import Scenario
+        from .bench.suites import build_path as scenario_path
+
+        return scenario_path(Scenario("cli", robot_spec, spec), robot)
     return JointPath.from_spec(spec, robot.dof)
 
 
@@ -150,7 +161,11 @@ def apply_limit_options(robot: Robot, args: argparse.Namespace) -> Robot:
 
 
 def _add_problem_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--robot", default="two-link", help="two-link | arm6 | urdf:PATH (default two-link)")
+    p.add_argument(
+        "--robot",
+        default="two-link",
+        help="two-link | arm6 | urdf:PATH | erd:NAME (example-robot-data: ur5, panda, xarm7, kinova)",
+    )
     p.add_argument("--path", default="circle", help="circle | waypoints:CSV | random:SEED (default circle)")
     p.add_argument("--grid", type=int, default=1000, help="number of uniform intervals N (default 1000)")
     p.add_argument(
@@ -241,12 +256,15 @@ def make_parser() -> argparse.ArgumentParser:
         help="run a benchmark suite and write the report",
         formatter_class=_HelpFormatter,
     )
-    bench.add_argument("--suite", default="default", help="default | quick | FILE")
+    bench.add_argument("--suite", default="default", help="default | quick | study | FILE")
     bench.add_argument("--out", default="reports", help="report folder (default reports/)")
     bench.add_argument("--quick", action="store_true", help="the quick suite (a smoke test)")
     bench.add_argument("--peers", dest="peers", action="store_true", default=True, help="run peers if installed")
     bench.add_argument("--no-peers", dest="peers", action="store_false", help="skip peer tools")
     bench.add_argument("--jobs", type=int, default=1, help="parallel processes (local), or the LocalCluster's workers")
+    bench.add_argument(
+        "--sample", type=int, default=None, metavar="K", help="run only the first K paths of the suite (a quick look)"
+    )
     bench.add_argument(
         "--executor",
         default="local",
@@ -275,7 +293,7 @@ def _solve_command(args: argparse.Namespace) -> int:
     from .problem import Problem
 
     robot = apply_limit_options(build_robot(args.robot, args.torque_limit), args)
-    path = build_path(args.path, robot)
+    path = build_path(args.path, robot, args.robot)
     problem = Problem(robot, path, args.grid, scheme=args.scheme, sd_start=args.sd_start, sd_end=args.sd_end)
     options = _assignments(args.option, "--option")
     if args.max_jump is not None:

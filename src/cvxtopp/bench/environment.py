@@ -40,6 +40,7 @@ class RunInfo(TypedDict, total=False):
 
     suite: str
     suite_description: str
+    suite_kind: str
     suite_source: str
     dt: float
     wall_time_s: float
@@ -137,6 +138,7 @@ def write_run_info(
     info: RunInfo = {
         "suite": suite.name,
         "suite_description": suite.description,
+        "suite_kind": suite.kind,
         "suite_source": suite.source,
         "dt": suite.dt,
         "wall_time_s": wall_time_s,

@@ -95,8 +95,10 @@ def plan_unit(scenario: Scenario, N: int, caps: Capabilities) -> list[Task]:
             wanted = caps.conic_solvers if "all" in scenario.solvers else scenario.solvers
             tasks += [Task("solve", "socp", solver=s.upper()) for s in wanted if s.upper() != "CLARABEL"]
     if "toppra-lp" in methods:
-        tasks.append(Task("solve", "toppra-lp", solver="CLARABEL"))
-        if caps.exact_stage and scenario.exact_stage_solver:
+        exact = caps.exact_stage and scenario.exact_stage_solver
+        if scenario.cvxpy_stages or not exact:
+            tasks.append(Task("solve", "toppra-lp", solver="CLARABEL"))
+        if exact:
             tasks.append(Task("solve", "toppra-lp", solver="exact"))
     if caps.smoothing:
         bases = [t for t in tasks if t.kind == "solve" and t.solver in ("CLARABEL",)]

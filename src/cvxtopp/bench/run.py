@@ -18,7 +18,7 @@ from .executors import make_executor
 from .report import rebuild_report
 from .results import OK_STATUSES, PARTIAL_CSV, RESULTS_CSV
 from .runner import run_suite
-from .suites import load_suite
+from .suites import load_suite, sample_suite
 from .writing import check_writable, output_errors
 
 log = logging.getLogger(__name__)
@@ -54,6 +54,8 @@ def run_bench(args: argparse.Namespace) -> int:
     """
     spec = "quick" if getattr(args, "quick", False) else str(getattr(args, "suite", "default"))
     suite = load_suite(spec)
+    if getattr(args, "sample", None) is not None:
+        suite = sample_suite(suite, args.sample)
     out = Path(getattr(args, "out", "reports"))
     jobs = getattr(args, "jobs", 1)
     jobs = 1 if jobs is None else jobs

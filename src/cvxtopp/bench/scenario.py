@@ -76,6 +76,9 @@ class Scenario:
         Grid sizes at which the solvers other than Clarabel run (empty = every grid).
     exact_stage_solver : bool
         Also run toppra-lp with ``solver="exact"`` when that stage solver is registered.
+    cvxpy_stages : bool
+        Run toppra-lp with its CVXPY stage LPs (Clarabel); False leaves only the exact stage solver (when it is
+        registered and ``exact_stage_solver``), for studies that take the CVXPY stages on a subset of paths.
     peers : bool
         Run the external peers (toppra seidel, copp-py) when installed and when the scenario has no friction.
     sets_at : tuple of int
@@ -100,6 +103,7 @@ class Scenario:
     solvers: tuple[str, ...] = ("all",)
     solver_grids: tuple[int, ...] = ()
     exact_stage_solver: bool = True
+    cvxpy_stages: bool = True
     peers: bool = True
     sets_at: tuple[int, ...] = ()
     description: str = ""
@@ -169,13 +173,15 @@ class Scenario:
 
 @dataclass(frozen=True)
 class Suite:
-    """A named list of scenarios."""
+    """A named list of scenarios. ``kind`` is ``bench`` (the report shows every row) or ``study`` (many paths: the
+    report shows distributions, :mod:`cvxtopp.bench.study_report`)."""
 
     name: str
     scenarios: tuple[Scenario, ...]
     description: str = ""
     dt: float = 1e-3
     source: str = field(default="builtin", compare=False)
+    kind: str = "bench"
 
     def __post_init__(self) -> None:
         names = [s.name for s in self.scenarios]
@@ -186,3 +192,5 @@ class Suite:
             raise InvalidInputError("suite", self.name, "has no scenarios")
         if not (np.isfinite(self.dt) and self.dt > 0):
             raise InvalidInputError("suite.dt", self.dt, "must be finite and > 0")
+        if self.kind not in ("bench", "study"):
+            raise InvalidInputError("suite.kind", self.kind, "must be 'bench' or 'study'")

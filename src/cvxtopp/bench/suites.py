@@ -207,9 +207,66 @@ def _quick_suite() -> Suite:
     )
 
 
+#: the study's robots, in the order its paths cycle through them
+STUDY_ROBOTS = ("arm6", "erd:ur5", "erd:panda", "erd:kinova")
+#: the study's number of random paths, and the grid sizes they cycle through (runtime against N)
+STUDY_PATHS = 1000
+STUDY_GRIDS = (50, 100, 200)
+#: every STUDY_CVXPY-th path also runs toppra-lp with its CVXPY stage LPs (the others: the exact stage solver,
+#: the same LPs), and every STUDY_SMOOTH-th path (a multiple) the smoothers and smooth-socp
+STUDY_CVXPY = 10
+STUDY_SMOOTH = 100
+
+
+def _study_suite() -> Suite:
+    """``study``: :data:`STUDY_PATHS` seeded random waypoint paths spread over :data:`STUDY_ROBOTS`, each in the
+    default scheme (certified) and in the reference scheme (collocation, the seed's and toppra's)."""
+    scenarios: list[Scenario] = []
+    for k in range(STUDY_PATHS):
+        robot, seed = STUDY_ROBOTS[k % len(STUDY_ROBOTS)], k // len(STUDY_ROBOTS) + 1
+        smooth = k % STUDY_SMOOTH == 0
+        base = Scenario(
+            f"study-{robot.removeprefix('erd:')}-s{seed}",
+            robot,
+            f"random:{seed}",
+            grids=(STUDY_GRIDS[(k // len(STUDY_ROBOTS)) % len(STUDY_GRIDS)],),
+            scheme="interpolation",
+            velocity_limits="robot",
+            methods=("socp", "toppra-lp", "smooth-socp") if smooth else ("socp", "toppra-lp"),
+            smoothers=("none", "bezier", "improved-bezier") if smooth else ("none",),
+            solvers=("CLARABEL",),
+            peers=False,
+            cvxpy_stages=k % STUDY_CVXPY == 0,
+            description=f"{robot}, random waypoints (seed {seed}), URDF torque + velocity limits",
+        )
+        reference = replace(
+            base, name=f"{base.name}-coll", scheme="collocation", methods=("socp", "toppra-lp"), smoothers=("none",)
+        )
+        scenarios += [base, reference]
+    return Suite(
+        "study",
+        tuple(scenarios),
+        description=f"{STUDY_PATHS} random paths on {', '.join(STUDY_ROBOTS)}, certified and collocation",
+        kind="study",
+    )
+
+
+def sample_suite(suite: Suite, k: int) -> Suite:
+    """The first ``k`` paths of ``suite`` (a path: its scenarios with the same robot and path, all schemes)."""
+    if isinstance(k, bool) or not isinstance(k, int) or k < 1:
+        raise InvalidInputError("--sample", k, "must be an integer >= 1 (the number of paths)")
+    paths: list[tuple[str, str]] = []
+    for scn in suite.scenarios:
+        if (scn.robot, scn.path) not in paths:
+            paths.append((scn.robot, scn.path))
+    keep = set(paths[:k])
+    picked = tuple(scn for scn in suite.scenarios if (scn.robot, scn.path) in keep)
+    return replace(suite, scenarios=picked, description=f"{suite.description} (sample of {len(keep)} paths)")
+
+
 def builtin_suites() -> dict[str, Suite]:
-    """The built-in suites by name (``default``, ``quick``)."""
-    return {"default": _default_suite(), "quick": _quick_suite()}
+    """The built-in suites by name (``default``, ``quick``, ``study``)."""
+    return {"default": _default_suite(), "quick": _quick_suite(), "study": _study_suite()}
 
 
 # ----------------------------------------------------------------------------- suite files

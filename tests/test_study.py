@@ -1,0 +1,187 @@
+"""Issue 17, studies at scale: the Dask executor gives the rows of the local one, a real scheduler with two
+workers survives a worker killed mid-run, an interrupted run resumes with only its missing units, the results
+are also in Parquet, and the study suite samples paths.
+
+The distributed tests start real processes (a ``LocalCluster``; ``dask scheduler`` and ``dask worker``) on
+localhost; they skip when dask's ``distributed`` or pyarrow is not installed.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from cvxtopp import cli
+from cvxtopp.bench import executors, runner, suites
+from cvxtopp.bench.results import COLUMNS, PARQUET_DIR, PARTIAL_CSV, load_rows
+
+from .test_cli_errors import assert_one_line_error, run
+from .test_cli_robustness import cvxtopp_cmd
+
+pytest.importorskip("distributed")
+pytest.importorskip("pyarrow")
+
+ENV = {**os.environ, "PYTHONWARNINGS": "ignore"}
+#: the row key of issue 17 (the scheme is the scenario's; the version is the same in one test)
+KEY = ["scenario", "path", "N", "scheme", "method", "smoother", "solver", "cvxtopp_version"]
+#: the columns that measure time, which differ between runs
+TIMING = [c for c in COLUMNS if c.endswith("_time_s")]
+
+
+def _suite_file(tmp_path: Path, grids: str, methods: str = '["socp", "toppra-lp"]') -> Path:
+    path = tmp_path / "study.toml"
+    path.write_text(
+        f'[defaults]\nsmoothers = ["none"]\nsolvers = ["CLARABEL"]\npeers = false\nmethods = {methods}\n'
+        f'[[scenario]]\nname = "circle"\nrobot = "two-link"\npath = "circle"\ngrids = {grids}\n'
+        f'[[scenario]]\nname = "arm"\nrobot = "arm6"\npath = "random:3"\nvelocity_limits = "none"\ngrids = {grids}\n'
+    )
+    return path
+
+
+def _same_rows(a: pd.DataFrame, b: pd.DataFrame) -> None:
+    a, b = a.sort_values(KEY).reset_index(drop=True), b.sort_values(KEY).reset_index(drop=True)
+    assert a[KEY].astype(str).equals(b[KEY].astype(str))
+    assert not a.duplicated(KEY).any()
+    np.testing.assert_allclose(a["duration"], b["duration"], rtol=1e-12)
+    for col in ("status", "feasibility", "exchange_rounds", "iterations"):
+        assert a[col].tolist() == b[col].tolist(), col
+
+
+def test_dask_local_cluster_gives_the_rows_of_the_local_executor(tmp_path: Path) -> None:
+    suite = suites.load_suite(str(_suite_file(tmp_path, "[30, 40]")))
+    local, _ = runner.run_suite(suite, tmp_path / "a", peers=False, progress=False, warm=False)
+    dask = executors.DaskExecutor(workers=2, warm=False)
+    distributed, _ = runner.run_suite(suite, tmp_path / "b", peers=False, progress=False, executor=dask)
+    _same_rows(local, distributed)
+    # the Parquet store, partitioned by scenario, holds the same rows as the CSV
+    parts = sorted(p.name for p in (tmp_path / "b" / PARQUET_DIR).iterdir())
+    assert parts == ["scenario=arm", "scenario=circle"]
+    _same_rows(load_rows(tmp_path / "b"), load_rows(tmp_path / "b" / "results.csv"))
+
+
+def _start(args: list[str], **kwargs) -> subprocess.Popen:
+    return subprocess.Popen(args, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, **kwargs)
+
+
+def _rows_so_far(out: Path) -> int:
+    try:
+        return max(0, len((out / PARTIAL_CSV).read_text().splitlines()) - 1)
+    except OSError:
+        return 0
+
+
+def _wait_for(predicate, timeout: float, what: str) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return
+        time.sleep(0.2)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+def test_a_real_scheduler_with_two_workers_survives_a_killed_worker(tmp_path: Path) -> None:
+    dask = shutil.which("dask", path=str(Path(sys.executable).parent))
+    if dask is None:
+        pytest.skip("the dask command is not installed beside this python")
+    file = tmp_path / "scheduler.json"
+    procs = [_start([dask, "scheduler", "--scheduler-file", str(file), "--no-dashboard", "--port", "0"])]
+    try:
+        _wait_for(file.is_file, 60, "the scheduler file")
+        workers = [
+            _start([dask, "worker", "--scheduler-file", str(file), "--nthreads", "1", "--no-nanny", "--no-dashboard"])
+            for _ in range(2)
+        ]
+        procs += workers
+        import json
+
+        address = json.loads(file.read_text())["address"]
+        suite = _suite_file(tmp_path, "[30, 35, 40, 45, 50, 55, 60, 65]")
+        out = tmp_path / "out"
+        bench = _start(
+            [*cvxtopp_cmd(), "bench", "--suite", str(suite), "--executor", f"dask={address}", "--out", str(out)]
+        )
+        procs.append(bench)
+        _wait_for(lambda: _rows_so_far(out) >= 3, 240, "the first unit")
+        workers[0].send_signal(signal.SIGKILL)  # mid-run: the other units go on, those on the dead worker re-run
+        code = bench.wait(timeout=600)
+        assert code == 0, bench.stderr.read() if bench.stderr else ""
+        rows = load_rows(out)
+        planned = sum(len(runner.plan_unit(s, N, runner.capabilities(False))) for s in
+                      suites.load_suite(str(suite)).scenarios for N in s.grids)  # fmt: skip
+        assert len(rows) == planned and not rows.duplicated(KEY).any()
+        assert set(rows["status"]) == {"optimal"}
+    finally:
+        for proc in reversed(procs):
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait(timeout=30)
+
+
+def test_an_interrupted_run_resumes_with_only_its_missing_units(tmp_path: Path) -> None:
+    suite = _suite_file(tmp_path, "[30, 40, 50, 60, 70, 80, 90, 100]")
+    reference = tmp_path / "reference"
+    assert cli.main(["bench", "--suite", str(suite), "--out", str(reference)]) == 0
+    out = tmp_path / "out"
+    command = [*cvxtopp_cmd(), "bench", "--suite", str(suite), "--out", str(out)]
+    first = _start(command)
+    _wait_for(lambda: _rows_so_far(out) >= 6, 240, "some units")
+    first.send_signal(signal.SIGINT)
+    assert first.wait(timeout=120) == 130
+    kept = _rows_so_far(out)
+    total = len(load_rows(reference))
+    assert 0 < kept < total
+    second = subprocess.run(command, env=ENV, capture_output=True, text=True, timeout=600)
+    assert second.returncode == 0, second.stderr
+    resumed = next(line for line in second.stderr.splitlines() if "resumed an interrupted run" in line)
+    assert f"({kept} rows) kept" in resumed
+    _same_rows(load_rows(out), load_rows(reference))
+    final = load_rows(out / PARQUET_DIR)
+    assert len(final) == total and not final.duplicated(KEY).any()
+
+
+def test_resume_skips_only_complete_units_of_this_version(tmp_path: Path) -> None:
+    suite = suites.load_suite(str(_suite_file(tmp_path, "[30]", methods='["socp"]')))
+    out = tmp_path / "out"
+    runner.run_suite(suite, out, peers=False, progress=False, warm=False)
+    lines = (out / "results.csv").read_text().splitlines(keepends=True)
+    header, rows = lines[0], lines[1:]
+    assert len(rows) == 2
+    other = rows[1].replace(rows[1].rstrip("\n").rsplit(",", 1)[1], "0.0.0-other")
+    (out / PARTIAL_CSV).write_text(header + rows[0] + other)  # one unit complete, one of another version
+    planned = {(s.name, N): runner._planned_keys(s, N, runner.capabilities(False)) for s in suite.scenarios
+               for N in s.grids}  # fmt: skip
+    assert list(runner._completed_units(out / PARTIAL_CSV, planned)) == [("circle", 30)]
+    (out / PARTIAL_CSV).write_text(header + rows[0][:-20])  # a line cut short is not a row
+    assert runner._completed_units(out / PARTIAL_CSV, planned) == {}
+
+
+def test_without_the_extra_the_executor_names_it(capsys, monkeypatch) -> None:
+    monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed raises ImportError
+    code, _, err = run(["bench", "--quick", "--executor", "dask", "--out", "/tmp/never-written"], capsys)
+    assert_one_line_error(code, err, "--executor", "cvxtopp[study]")
+    code, _, err = run(["bench", "--quick", "--executor", "spark"], capsys)
+    assert_one_line_error(code, err, "--executor='spark'", "local, dask")
+
+
+def test_the_study_suite_and_its_samples() -> None:
+    study = suites.load_suite("study")
+    paths = {(s.robot, s.path) for s in study.scenarios}
+    assert len(paths) >= 1000 and study.kind == "study"
+    assert {s.robot for s in study.scenarios} == set(suites.STUDY_ROBOTS)
+    assert {s.scheme for s in study.scenarios} == {"interpolation", "collocation"}
+    smoothed = [s for s in study.scenarios if "improved-bezier" in s.smoothers]
+    assert 0 < len(smoothed) < len(paths) / 10
+    sample = suites.sample_suite(study, 8)
+    assert len({(s.robot, s.path) for s in sample.scenarios}) == 8
+    assert {s.robot for s in sample.scenarios} == set(suites.STUDY_ROBOTS)  # spread over the robots
+    with pytest.raises(Exception, match="--sample"):
+        suites.sample_suite(study, 0)
