@@ -21,8 +21,8 @@ What each row times:
 * ``cvxtopp socp`` — ``Problem(...)`` (pinocchio coefficients) + ``solve(problem, "socp")``: the default,
   certified between grid points (interpolation scheme, exchange rounds, dense checks, the grid refined around
   the switches); ``(collocation)`` rows: the seed's scheme, grid-feasible only;
-* ``cvxtopp toppra-lp (CLARABEL)`` / ``(exact)`` — the same with ``reachable=False`` (toppra and copp compute
-  the controllable sets and the greedy pass only);
+* ``cvxtopp toppra-lp (CLARABEL)`` / ``(exact)`` — the same (the default options compute the controllable sets
+  and the greedy pass only, as toppra and copp do; the reachable sets are on request);
 * ``toppra seidel`` — ``JointTorqueConstraint`` (pinocchio RNEA callback) + ``TOPPRA(...,
   solver_wrapper="seidel").compute_parameterization``; ``(interpolation)``: the same in toppra's Interpolation
   scheme;
@@ -104,8 +104,7 @@ def run_ours(
 ) -> Run:
     t0 = time.perf_counter()
     problem = ct.Problem(robot, path, N, scheme=scheme)
-    options = {"reachable": False} if method == "toppra-lp" else {}
-    result = ct.solve(problem, method, solver=solver, options=options, settings=settings)
+    result = ct.solve(problem, method, solver=solver, settings=settings)
     seconds = time.perf_counter() - t0
     return Run(
         seconds,
@@ -295,7 +294,7 @@ RATIOS = (
     (COLLOCATION_EXACT, "toppra seidel", None),
     ("cvxtopp toppra-lp (exact)", "toppra seidel (interpolation)", None),
     ("cvxtopp toppra-lp (exact)", "copp topp2_ra", None),
-    ("cvxtopp toppra-lp (CLARABEL)", "toppra seidel", None),
+    ("cvxtopp toppra-lp (CLARABEL)", "toppra seidel", 8.0),
     ("cvxtopp socp", BEFORE_SOCP, None),
     ("cvxtopp toppra-lp (CLARABEL)", BEFORE_RA, None),
 )
@@ -330,6 +329,19 @@ def _versions() -> str:
         except PackageNotFoundError:
             out.append(f"{dist_name} (not installed)")
     return ", ".join(out)
+
+
+#: the cold-start section that ``benchmarks/cold_start.py --write`` puts into the report (kept on a rewrite)
+COLD_BEGIN, COLD_END = "<!-- cold-start: written by benchmarks/cold_start.py -->", "<!-- /cold-start -->"
+
+
+def _cold_start_section(report_file: Path) -> list[str]:
+    """The lines of the cold-start section of an existing report (with a blank line before), or none."""
+    old = report_file.read_text(encoding="utf-8") if report_file.is_file() else ""
+    if COLD_BEGIN not in old or COLD_END not in old:
+        return []
+    block = old.split(COLD_BEGIN, 1)[1].split(COLD_END, 1)[0]
+    return ["", COLD_BEGIN + block + COLD_END]
 
 
 def report(table: dict, grids: list[int], repeats: int, notes: list[str], robot: str, out_dir: Path) -> Path:
@@ -406,6 +418,7 @@ def report(table: dict, grids: list[int], repeats: int, notes: list[str], robot:
     out_dir.mkdir(parents=True, exist_ok=True)
     figure(table, grids, out_dir / "performance.png", robot)
     target = out_dir / "performance.md"
+    lines += _cold_start_section(target)
     atomic_write_text(target, "\n".join(lines) + "\n")
     return target
 

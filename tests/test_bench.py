@@ -128,8 +128,7 @@ def test_bench_row_equals_cli_solve_json(tmp_path: Path, capsys) -> None:
         assert code == 0
         payload = json.loads(capsys.readouterr().out)
         assert row["status"] == payload["status"]
-        if method == "socp":  # the CLI's toppra-lp also computes the reachable sets: more LPs, same profile
-            assert row["iterations"] == payload["iterations"]
+        assert row["iterations"] == payload["iterations"]  # the same LPs (no reachable sets by default)
         for key in ("duration", "torque_jump", "torque_rate", "grid_violation", "continuous_violation"):
             assert row[key] == pytest.approx(payload[key], rel=tol.BENCH_VS_CLI_REL, abs=1e-15), key
 

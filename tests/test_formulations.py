@@ -18,7 +18,7 @@ SEED_ORIGINAL = 1.4788  # seed §4, Fig. 13
 @pytest.fixture(scope="module")
 def circle_results(two_link, circle):
     problem = ct.Problem(two_link, circle, 1000, scheme="collocation")
-    return problem, ct.solve(problem, "socp"), ct.solve(problem, "toppra-lp")
+    return problem, ct.solve(problem, "socp"), ct.solve(problem, "toppra-lp", reachable=True)
 
 
 @pytest.fixture(scope="module")

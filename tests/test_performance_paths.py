@@ -101,8 +101,8 @@ def test_exact_lp1_matches_highs(arm6_torque) -> None:
 @pytest.mark.parametrize("case", ["circle100", "arm6_vel_midpoint", "arm6_torque"])
 def test_exact_matches_cvxpy_sets_and_profile(case: str, request) -> None:
     problem = request.getfixturevalue(case)
-    exact = ct.solve(problem, "toppra-lp", solver="exact")
-    cvx = ct.solve(problem, "toppra-lp")
+    exact = ct.solve(problem, "toppra-lp", solver="exact", reachable=True)
+    cvx = ct.solve(problem, "toppra-lp", reachable=True)
     assert exact.status == cvx.status == "optimal" and exact.solver == "exact"
     scale = _set_scale(cvx.controllable)
     assert np.max(np.abs(exact.controllable - cvx.controllable)) <= tol.EXACT_VS_CVXPY_SETS * scale
@@ -124,8 +124,8 @@ class _PerLpExact(stage_exact.ExactStageSolver):
 def test_exact_whole_pass_kernels_equal_per_lp_interface(arm6_vel_midpoint) -> None:
     register_stage_solver("exact-per-lp", lambda data, options: _PerLpExact(data, options))
     try:
-        fast = ct.solve(arm6_vel_midpoint, "toppra-lp", solver="exact")
-        slow = ct.solve(arm6_vel_midpoint, "toppra-lp", solver="exact-per-lp")
+        fast = ct.solve(arm6_vel_midpoint, "toppra-lp", solver="exact", reachable=True)
+        slow = ct.solve(arm6_vel_midpoint, "toppra-lp", solver="exact-per-lp", reachable=True)
     finally:
         STAGE_SOLVERS.pop("exact-per-lp")
     scale = _set_scale(slow.controllable)
@@ -346,11 +346,11 @@ def test_direct_socp_cascade_falls_back_and_keeps_raw_status(circle100) -> None:
 
 def test_retried_forward_steps_count_in_iterations_and_time(monkeypatch, circle100) -> None:
     """A forward-pass LP that fails and is retried with widened rows counts: iterations and seconds add up."""
-    from cvxtopp.formulations import toppra_stages
+    from cvxtopp.formulations import toppra_clarabel
     from cvxtopp.formulations.base import SolveOutcome
 
     reference = ct.solve(circle100, "toppra-lp", reachable=False)
-    original = toppra_stages.CvxpyStageSolver.lp1
+    original = toppra_clarabel.ClarabelStageSolver.lp1
     failed = SolveOutcome("infeasible", "PrimalInfeasible", 1000, 5.0)
 
     def lp1(self, k, x, tlo, thi, relax=0.0):  # the stage-solver signature
@@ -358,7 +358,7 @@ def test_retried_forward_steps_count_in_iterations_and_time(monkeypatch, circle1
             return float("nan"), failed  # one failed first attempt, retried with relax = 1e-10
         return original(self, k, x, tlo, thi, relax)
 
-    monkeypatch.setattr(toppra_stages.CvxpyStageSolver, "lp1", lp1)
+    monkeypatch.setattr(toppra_clarabel.ClarabelStageSolver, "lp1", lp1)  # the default stage backend
     result = ct.solve(circle100, "toppra-lp", reachable=False)
     assert result.duration == pytest.approx(reference.duration, rel=tol.FAST_PATH_DURATION_REL)
     assert result.iterations >= reference.iterations - 20 + failed.iterations  # retry: ~ as many as the original

@@ -62,7 +62,7 @@ def solve(
         discretisation costs there; the Result is then on that non-uniform grid (``result.s``,
         ``result.problem``).
     **option_values
-        Method options by name, e.g. ``max_jump=0.05`` for smooth-socp or ``reachable=False`` for toppra-lp.
+        Method options by name, e.g. ``max_jump=0.05`` for smooth-socp or ``reachable=True`` for toppra-lp.
 
     Raises
     ------

@@ -322,7 +322,7 @@ def run_unit(
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                sets = solve(problem, with_sets[0])  # the default options return every set
+                sets = solve(problem, with_sets[0], reachable=True)  # the reachable sets are computed on request
             arrays["sets::K"] = sets.controllable
             arrays["sets::L"] = sets.reachable
             arrays["sets::b"] = sets.profile.b

@@ -16,11 +16,10 @@ import warnings
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-import cvxpy as cp
-
 from ..errors import InvalidInputError, SolverError
 
-if TYPE_CHECKING:
+if TYPE_CHECKING:  # CVXPY is imported where a CVXPY problem is built or a solver is looked up
+    import cvxpy as cp
     from cvxpy.reductions.solvers.solving_chain import SolvingChain
 
 log = logging.getLogger(__name__)
@@ -40,6 +39,7 @@ class InaccurateWarning(UserWarning):
 
 def conic_solvers() -> list[str]:
     """Installed CVXPY solvers that accept second-order cones (Clarabel first)."""
+    import cvxpy as cp
     from cvxpy.reductions.solvers.defines import INSTALLED_CONIC_SOLVERS, SOLVER_MAP_CONIC
 
     names = [n for n in INSTALLED_CONIC_SOLVERS if cp.SOC in SOLVER_MAP_CONIC[n].SUPPORTED_CONSTRAINTS]
@@ -49,6 +49,8 @@ def conic_solvers() -> list[str]:
 
 def resolve_solver(solver: str | None, *, needs_soc: bool) -> str:
     """Normalise a CVXPY solver name; raise InvalidInputError listing the installed choices."""
+    import cvxpy as cp
+
     name = "CLARABEL" if solver is None else str(solver).upper()
     valid = conic_solvers() if needs_soc else sorted(cp.installed_solvers())
     if name not in valid:
@@ -89,12 +91,12 @@ class SolveOutcome:
     @property
     def inaccurate(self) -> bool:
         """True for cvxpy's ``optimal_inaccurate``."""
-        return self.status == cp.OPTIMAL_INACCURATE
+        return self.status == "optimal_inaccurate"
 
     @property
     def ok(self) -> bool:
         """True when a solution is present (optimal or inaccurate)."""
-        return self.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
+        return self.status == "optimal" or self.status == "optimal_inaccurate"
 
 
 class CvxpySolve:
@@ -117,6 +119,8 @@ class CvxpySolve:
 
     def solve(self) -> SolveOutcome:
         """Solve with the current parameter values."""
+        import cvxpy as cp
+
         t0 = time.perf_counter()
         data, chain, inverse = self._compile()
         try:

@@ -10,8 +10,6 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Protocol
 
-import cvxpy as cp
-
 __all__ = [
     "CLARABEL_STATUS",
     "CLARABEL_ERRORS",
@@ -23,16 +21,17 @@ __all__ = [
     "clarabel_settings",
 ]
 
-#: Clarabel's own statuses → cvxpy's status names (as in cvxpy's Clarabel interface).
+#: Clarabel's own statuses → cvxpy's status names (as in cvxpy's Clarabel interface; the names as strings, so
+#: that this module does not import CVXPY)
 CLARABEL_STATUS = {
-    "Solved": cp.OPTIMAL,
-    "AlmostSolved": cp.OPTIMAL_INACCURATE,
-    "PrimalInfeasible": cp.INFEASIBLE,
-    "AlmostPrimalInfeasible": cp.INFEASIBLE_INACCURATE,
-    "DualInfeasible": cp.UNBOUNDED,
-    "AlmostDualInfeasible": cp.UNBOUNDED_INACCURATE,
-    "MaxIterations": cp.USER_LIMIT,
-    "MaxTime": cp.USER_LIMIT,
+    "Solved": "optimal",
+    "AlmostSolved": "optimal_inaccurate",
+    "PrimalInfeasible": "infeasible",
+    "AlmostPrimalInfeasible": "infeasible_inaccurate",
+    "DualInfeasible": "unbounded",
+    "AlmostDualInfeasible": "unbounded_inaccurate",
+    "MaxIterations": "user_limit",
+    "MaxTime": "user_limit",
 }
 
 #: what building or solving Clarabel data raises on a bad option or bad data

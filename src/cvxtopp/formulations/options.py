@@ -99,7 +99,8 @@ class ToppraOptions:
     Attributes
     ----------
     reachable : bool
-        Also compute the reachable sets (the controllable sets and the greedy pass are always computed).
+        Also compute the reachable sets (off by default: the profile does not need them; the controllable sets
+        and the greedy pass are always computed).
     trim : bool or "stalls"
         ``"stalls"``: the greedy pass aims at trimmed targets where the plain pass would stop the robot at an
         interior grid point; True: always; False: the plain greedy pass of Pham & Pham 2018.
@@ -111,7 +112,7 @@ class ToppraOptions:
         the linearisation point (:data:`CHORD_RATIOS`).
     """
 
-    reachable: bool = True
+    reachable: bool = False
     trim: bool | Literal["stalls"] = "stalls"
     ccp_tol: float = 1e-9
     ccp_max_iter: int = 30
@@ -141,7 +142,8 @@ class SolverSettings:
     socp_split_stages : int
         The spans' least number of stages (N // socp_split_stages spans, when that is ≥ 2).
     direct : bool
-        ``toppra-lp`` with Clarabel: update the stage LPs' data in Clarabel directly; False: CVXPY re-solves.
+        ``toppra-lp`` with Clarabel: assemble the stage LPs' data for Clarabel directly and update it stage by
+        stage; False: a parametrised CVXPY model of each LP, re-solved with new parameter values.
     """
 
     solver_options: Mapping[str, Any] = field(default_factory=dict)

@@ -42,7 +42,7 @@ class Capabilities:
     sets : tuple of str
         The feasible sets it returns (``controllable``, ``reachable``); :attr:`optional_sets` may be skipped.
     optional_sets : tuple of str
-        The sets an option can turn off (for speed): ``options(fastest=True)`` does.
+        The sets computed only on request (an option turns them on; ``options(fastest=True)`` turns them off).
     requires : tuple of str
         Options without a default, which the caller must give.
     global_optimum : bool
@@ -67,7 +67,8 @@ class Capabilities:
             f"objective {'+'.join(self.objectives)}",
         ]
         if self.sets:
-            parts.append(f"returns {'+'.join(self.sets)} sets")
+            optional = f" ({'+'.join(self.optional_sets)} on request)" if self.optional_sets else ""
+            parts.append(f"returns {'+'.join(self.sets)} sets{optional}")
         if self.requires:
             parts.append(f"requires {', '.join(self.requires)}")
         parts.append("global optimum" if self.global_optimum else "greedy passes")

@@ -23,8 +23,8 @@ import copy
 import dataclasses
 import logging
 import time
+from typing import TYPE_CHECKING
 
-import cvxpy as cp
 import numpy as np
 
 from ..diagnose import infeasible_error
@@ -36,9 +36,10 @@ from .ccp import Iterate, convex_concave
 from .options import SocpOptions, SolverSettings
 from .polish import polish
 from .registry import Capabilities, MethodSpec, register
-from .socp_direct import DirectClarabelSocp
-from .socp_model import CvxpySocp
-from .socp_split import SplitTuning
+
+if TYPE_CHECKING:  # the backends (and CVXPY) are imported when a model is built
+    from .socp_direct import DirectClarabelSocp
+    from .socp_model import CvxpySocp
 
 log = logging.getLogger(__name__)
 
@@ -81,6 +82,10 @@ class SocpModel:
             and max_jump is None
             and not problem.rows.has_sqrt
         )
+        from .socp_direct import DirectClarabelSocp
+        from .socp_model import CvxpySocp
+        from .socp_split import SplitTuning
+
         t0 = time.perf_counter()
         self.backend: DirectClarabelSocp | CvxpySocp
         if direct:
@@ -98,7 +103,7 @@ class SocpModel:
         """One solve of the backend, checked and polished: (b, outcome)."""
         outcome = self.backend.solve()
         try:
-            if outcome.status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
+            if outcome.status in ("infeasible", "infeasible_inaccurate"):
                 raise infeasible_error(self.problem, method, self.solver, outcome.raw_status)
             check_outcome(outcome, method, self.solver)
             if self.b.value is None:
@@ -145,6 +150,8 @@ class SocpModel:
 
         def step(point: np.ndarray) -> Iterate[np.ndarray]:
             nonlocal seconds, iterations, inaccurate, last
+            from .socp_model import CvxpySocp
+
             assert isinstance(self.backend, CvxpySocp)
             self.backend.set_tangent(point)
             b, out = self.solve_once(method)
@@ -192,6 +199,8 @@ def run_socp(
     if max_jump is not None:
         out["max_jump"] = max_jump
     spans, gap = 0, float("nan")
+    from .socp_direct import DirectClarabelSocp
+
     backend = model.backend
     if isinstance(backend, DirectClarabelSocp) and backend.parts >= 2:  # ≥ 2 only after a successful split solve
         spans, gap = len(backend.cuts) - 1, backend.split_gap

@@ -15,9 +15,10 @@ scheme into the coefficients (Au = F + 2Δ w1 G, Ax = G).
 
 The greedy profile is feasible and its duration is ≥ the SOCP optimum on the same grid.
 
-Each LP shape is built once as a DPP-parametrised CVXPY problem; with Clarabel its parameter→data map is
-read once and every stage is re-solved through Clarabel's data update
-(:class:`.toppra_stages.CvxpyStageSolver`). Stage solvers are chosen by name through
+With Clarabel (the default) each stage LP is an update + solve of data assembled once for Clarabel, with only
+the row sides that can bind (:mod:`.toppra_clarabel`); ``direct=False`` or another CVXPY solver builds each LP
+shape once as a DPP-parametrised CVXPY problem and re-solves it (:class:`.toppra_stages.CvxpyStageSolver`).
+The reachable sets are computed on request (``reachable=True``). Stage solvers are chosen by name through
 :data:`.toppra_stages.STAGE_SOLVERS` (``"exact"``: :mod:`.stage_exact`). A solver with whole-pass kernels
 (``controllable_sets``, ``greedy_forward``, ``reachable_sets``) runs each pass in one call.
 """
@@ -26,7 +27,6 @@ from __future__ import annotations
 
 import time
 
-import cvxpy as cp
 import numpy as np
 
 from ..problem import Problem
@@ -35,7 +35,7 @@ from .options import SolverSettings, ToppraOptions
 from .registry import Capabilities, MethodSpec, register
 from .toppra_friction import solve_toppra_friction
 from .toppra_passes import Passes
-from .toppra_stages import METHOD, STAGE_SOLVERS, StageData, make_stage_solver
+from .toppra_stages import METHOD, STAGE_SOLVERS, StageData, lp_solvers, make_stage_solver
 
 __all__ = ["solve_toppra_lp", "stage_solvers", "SPEC", "METHOD"]
 
@@ -49,7 +49,7 @@ def solve_toppra_lp(problem: Problem, solver: str | None, options: ToppraOptions
     solver : str, optional
         Stage-LP backend: a CVXPY LP solver (default ``"CLARABEL"``) or a registered backend (``"exact"``).
     options : ToppraOptions
-        ``reachable``: also compute the reachable sets; ``trim``: the greedy pass's targets
+        ``reachable``: also compute the reachable sets (off by default); ``trim``: the greedy pass's targets
         (:meth:`.toppra_passes.Passes.targets`); the friction passes' ``ccp_*`` and ``chord_ratios``.
     settings : SolverSettings
         For the stage solver.
@@ -91,14 +91,14 @@ def solve_toppra_lp(problem: Problem, solver: str | None, options: ToppraOptions
 
 def stage_solvers() -> tuple[str, ...]:
     """The stage-LP solver names toppra-lp accepts: CLARABEL first, the registered backends, the other LP solvers."""
-    lp = sorted(s for s in cp.installed_solvers() if s not in ("SCIPY", "CLARABEL"))
+    lp = [s for s in lp_solvers() if s != "CLARABEL"]
     return ("CLARABEL", *sorted(STAGE_SOLVERS), *lp)
 
 
 SPEC = register(
     MethodSpec(
         name=METHOD,
-        description="TOPP-RA: per-stage LPs (controllable sets, greedy forward pass, reachable sets)",
+        description="TOPP-RA: per-stage LPs (controllable sets, greedy forward pass; reachable sets on request)",
         run=solve_toppra_lp,
         options=ToppraOptions,
         capabilities=Capabilities(sets=("controllable", "reachable"), optional_sets=("reachable",)),

@@ -108,6 +108,15 @@ class Passes:
         None when that set is empty and not ``raise_empty`` (else the diagnosed error is raised).
         """
         d = self.stage.data
+        pair = getattr(self.stage, "lp2_pair", None)  # both LPs in one solve, where the backend offers it
+        both = pair(k, 0.0, float(d.x_upper[k]), tlo, thi) if pair is not None else None
+        if both is not None:
+            z, out = both
+            if out.ok and z is not None:
+                self._account(out, k)
+                lo_k, hi_k = max(float(z[0]), 0.0), min(float(z[1]), float(d.x_upper[k]))
+                return lo_k, max(hi_k, lo_k)
+            self._spend(out)  # not solved: the two LPs apart decide (and diagnose an empty set)
         bounds = []
         for c in ((0.0, 1.0), (0.0, -1.0)):
             z, out = self.stage.lp2(k, c, 0.0, float(d.x_upper[k]), tlo, thi)
@@ -269,16 +278,19 @@ class Passes:
         N = d.N
         x = self._whole_pass("greedy_forward", N, T, p.b_start)  # None: no kernel, or it failed
         if x is None:
-            x = np.empty(N + 1)
-            x[0] = min(max(p.b_start, T[0, 0]), T[0, 1])
+            targets, two_delta = T.tolist(), d.two_delta.tolist()  # Python floats: the same arithmetic, faster
+            xk = min(max(float(p.b_start), targets[0][0]), targets[0][1])
+            states = [xk]
             for k in range(N):
-                tlo, thi = T[k + 1]
-                u, out = self._greedy_u(k, float(x[k]), tlo, thi)
+                tlo, thi = targets[k + 1]
+                u, out = self._greedy_u(k, xk, tlo, thi)
                 err = self._infeasible(out, k, "greedy step (x outside its controllable set)")
                 if err is not None:
                     raise err
                 self._account(out, k)
-                x[k + 1] = min(max(x[k] + d.two_delta[k] * u, tlo), thi)
+                xk = min(max(xk + two_delta[k] * u, tlo), thi)
+                states.append(xk)
+            x = np.array(states)
         x[0], x[N] = p.b_start, p.b_end
         return x
 

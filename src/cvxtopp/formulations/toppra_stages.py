@@ -1,26 +1,25 @@
-"""The stage LPs of TOPP-RA: the stage data and the stage-solver backends (CVXPY with Clarabel's data update,
-any CVXPY LP solver, and the registered ones such as ``"exact"``), chosen by name.
+"""The stage LPs of TOPP-RA: the stage data and the stage-solver backends (Clarabel on directly assembled
+data, any CVXPY LP solver through a parametrised CVXPY problem, and the registered ones such as ``"exact"``),
+chosen by name.
 
-See :mod:`.toppra_lp` for the method. Each LP shape is built once as a DPP-parametrised CVXPY problem; with
-Clarabel its parameter→data map is read once and every stage is re-solved through Clarabel's data update
-(:class:`CvxpyStageSolver`).
+See :mod:`.toppra_lp` for the method. With Clarabel (the default) every stage LP is an update + solve of data
+assembled once for Clarabel (:mod:`.toppra_clarabel`); ``direct=False`` or another solver builds each LP shape
+once as a DPP-parametrised CVXPY problem and re-solves it with new parameter values (:class:`CvxpyStageSolver`).
 """
 
 from __future__ import annotations
 
+import functools
 import logging
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
-import cvxpy as cp
 import numpy as np
-import scipy.sparse as sp
 
 from ..errors import InvalidInputError
 from ..problem import Problem
 from .base import CvxpySolve, SolveOutcome
-from .clarabel_setup import CLARABEL_STATUS, clarabel_settings
 from .options import SolverSettings
 
 log = logging.getLogger(__name__)
@@ -31,8 +30,11 @@ __all__ = [
     "StageSolver",
     "CvxpyStageSolver",
     "STAGE_SOLVERS",
+    "DIRECT_SOLVERS",
+    "register_direct_solver",
     "register_stage_solver",
     "make_stage_solver",
+    "lp_solvers",
 ]
 
 METHOD = "toppra-lp"
@@ -103,122 +105,12 @@ class StageSolver:
         raise NotImplementedError
 
 
-class _DirectClarabelLP:
-    """One compiled CVXPY LP re-solved by calling Clarabel directly with updated data.
-
-    The Clarabel data (q, the values of A on a fixed sparsity pattern, b) of a DPP problem is affine in the
-    flattened parameter vector θ. The map D(θ) = D₀ + M·θ is read off the compiled problem once, at build,
-    by ``get_problem_data`` at a base point and at each unit step (and checked at a third point). A stage
-    update is then one small mat-vec and ``DefaultSolver.update`` + ``solve``: no CVXPY on the hot path.
-    ``available`` is False when the structure is not affine on a fixed pattern (the caller then uses the
-    ordinary CVXPY re-solve).
-    """
-
-    def __init__(
-        self,
-        problem: cp.Problem,
-        params: list[cp.Parameter],
-        variable: cp.Variable,
-        options: dict[str, object],
-        rng: np.random.Generator,
-    ) -> None:
-        import clarabel
-        from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import dims_to_solver_cones
-
-        self._status_map = CLARABEL_STATUS
-        self.problem, self.params = problem, params
-        self.available = False
-        sizes = [int(np.prod(p.shape)) if p.shape else 1 for p in params]
-        self._splits = np.cumsum(sizes)[:-1]
-        n = int(sum(sizes))
-        theta0 = rng.uniform(0.5, 1.5, n)
-        base = self._data(theta0)
-        q0, A0, b0, dims, col = base
-        if col < 0:  # more than one CVXPY variable: the solution map is not a plain slice
-            return
-        self._pattern = (A0.indices.copy(), A0.indptr.copy(), A0.shape)
-        d0 = np.concatenate([q0, A0.data, b0])
-        M = np.empty((d0.size, n))
-        for i in range(n):
-            theta = theta0.copy()
-            theta[i] += 1.0
-            q, A, b, _, _ = self._data(theta)
-            if not self._same_pattern(A):
-                return
-            M[:, i] = np.concatenate([q, A.data, b]) - d0
-        self._M, self._d0 = M, d0 - M @ theta0
-        theta1 = rng.uniform(0.5, 1.5, n)
-        q1, A1, b1, _, _ = self._data(theta1)
-        if not self._same_pattern(A1):
-            return
-        check = np.concatenate([q1, A1.data, b1])
-        if not np.allclose(self._d0 + M @ theta1, check, rtol=1e-12, atol=1e-12):
-            return
-        self._nq, self._nA = q0.size, A0.data.size
-        self._col = slice(col, col + variable.size)
-        self._clarabel, self._cones = clarabel, dims_to_solver_cones(dims)
-        self._fallback_settings = self._settings(options, {})
-        self._P = sp.csc_matrix((q0.size, q0.size))
-        A = sp.csc_matrix((A0.data.copy(), *self._pattern[:2]), shape=A0.shape)
-        settings = self._settings(options, STAGE_LP_SETTINGS)
-        self._solver = clarabel.DefaultSolver(self._P, q0, A, b0, self._cones, settings)
-        self.available = bool(self._solver.is_data_update_allowed())
-        self.fallbacks = 0
-
-    def _settings(self, options: Mapping[str, object], base: Mapping[str, object]) -> object:
-        # presolve would drop rows with infinite bounds and forbid data updates; our bounds are finite
-        return clarabel_settings(base, options, presolve_enable=False)
-
-    def _same_pattern(self, A: sp.csc_matrix) -> bool:
-        ind, ptr, shape = self._pattern
-        return A.shape == shape and np.array_equal(A.indices, ind) and np.array_equal(A.indptr, ptr)
-
-    def _data(self, theta: np.ndarray) -> tuple[np.ndarray, sp.csc_matrix, np.ndarray, object, int]:
-        for p, v in zip(self.params, np.split(theta, self._splits), strict=True):
-            p.value = v.reshape(p.shape) if p.shape else float(v[0])
-        data, _, _ = self.problem.get_problem_data("CLARABEL")
-        A = sp.csc_matrix(data["A"])
-        A.sort_indices()
-        col = data[cp.settings.PARAM_PROB].var_id_to_col
-        var_col = min(col.values()) if len(col) == 1 else -1
-        return np.asarray(data["c"], dtype=float), A, np.asarray(data["b"], dtype=float), data["dims"], var_col
-
-    def solve(self, theta: np.ndarray) -> tuple[np.ndarray | None, SolveOutcome]:
-        """Solve at the parameter vector θ; returns (variable value or None, outcome)."""
-        t0 = time.perf_counter()
-        d = self._d0 + self._M @ theta
-        nq, nA = self._nq, self._nA
-        q, A_values, b = d[:nq], d[nq : nq + nA], d[nq + nA :]
-        self._solver.update(q=q, A=A_values, b=b)
-        sol = self._solver.solve()
-        raw = str(sol.status)
-        status = self._status_map.get(raw, cp.SOLVER_ERROR)
-        iterations = int(sol.iterations)
-        if status != cp.OPTIMAL and not status.startswith("infeasible"):
-            # second attempt from scratch with Clarabel's default tolerances
-            self.fallbacks += 1
-            A = sp.csc_matrix((A_values, *self._pattern[:2]), shape=self._pattern[2])
-            sol = self._clarabel.DefaultSolver(self._P, q, A, b, self._cones, self._fallback_settings).solve()
-            raw = str(sol.status)
-            status = self._status_map.get(raw, cp.SOLVER_ERROR)
-            iterations += int(sol.iterations)
-        value = None
-        if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
-            value = np.asarray(sol.x, dtype=float)[self._col]
-        return value, SolveOutcome(status, raw, iterations, time.perf_counter() - t0)
-
-
-#: Clarabel settings of the direct stage-LP path: tighter than the defaults (1e-8) so the sets agree with the
-#: exact backend to ~1e-10; a 2-variable LP costs one or two more iterations for it.
-STAGE_LP_SETTINGS: dict[str, object] = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}
-
-
 class CvxpyStageSolver(StageSolver):
-    """Stage LPs as two parametrised CVXPY problems (2-variable and 1-variable), compiled once.
+    """Stage LPs as two parametrised CVXPY problems (2-variable and 1-variable), compiled once and re-solved
+    with new parameter values (CVXPY's DPP fast path) for any CVXPY LP solver.
 
-    With Clarabel (the default) each problem's parameter→data map is taken once from the compiled problem
-    and every stage is re-solved by Clarabel's data update (:class:`_DirectClarabelLP`), keeping Clarabel's
-    raw status. Other solvers, or ``direct=False`` in the options, use CVXPY's DPP re-solve.
+    Clarabel with ``direct`` (the default settings) uses the directly assembled data of
+    :class:`.toppra_clarabel.ClarabelStageSolver` instead (:data:`DIRECT_SOLVERS`).
     """
 
     name = "CLARABEL"
@@ -228,13 +120,17 @@ class CvxpyStageSolver(StageSolver):
         data: StageData,
         solver: str = "CLARABEL",
         options: Mapping[str, object] | None = None,
-        direct: bool = True,
     ) -> None:
         super().__init__(data)
         self.name = solver
-        opts = dict(options or {})
-        r = data.Au.shape[1]
         t0 = time.perf_counter()
+        self._build_cvxpy(data.Au.shape[1], solver, dict(options or {}))
+        self.build_time_s = time.perf_counter() - t0
+
+    def _build_cvxpy(self, r: int, solver: str, opts: dict[str, object]) -> None:
+        """The two parametrised CVXPY problems, compiled once for ``solver``."""
+        import cvxpy as cp
+
         # 2-variable LP in (u, x)
         z = cp.Variable(2, name="ux")
         self._au, self._ax = cp.Parameter(r, name="Au"), cp.Parameter(r, name="Ax")
@@ -272,19 +168,6 @@ class CvxpyStageSolver(StageSolver):
         self._set1(0, 0.0, 0.0, 1.0)
         self._p2 = CvxpySolve(prob2, solver, opts)
         self._p1 = CvxpySolve(prob1, solver, opts)
-        self._d2: _DirectClarabelLP | None = None
-        self._d1: _DirectClarabelLP | None = None
-        if direct and solver == "CLARABEL":
-            rng = np.random.default_rng(0)
-            p2 = [self._au, self._ax, self._lo, self._hi, self._xlo, self._xhi, self._tlo, self._thi, self._dd, self._c]
-            d2 = _DirectClarabelLP(prob2, p2, z, opts, rng)
-            p1 = [self._au1, self._rlo, self._rhi, self._dd1, self._ulo, self._uhi]
-            d1 = _DirectClarabelLP(prob1, p1, u, opts, rng)
-            if d2.available and d1.available:
-                self._d2, self._d1 = d2, d1
-            else:
-                log.info("toppra-lp: Clarabel data-update path unavailable; using CVXPY re-solves")
-        self.build_time_s = time.perf_counter() - t0
 
     def _set2(self, k: int, c: tuple[float, float], xlo: float, xhi: float, tlo: float, thi: float) -> None:
         d = self.data
@@ -306,27 +189,12 @@ class CvxpyStageSolver(StageSolver):
     def lp2(
         self, k: int, c: tuple[float, float], xlo: float, xhi: float, tlo: float, thi: float
     ) -> tuple[np.ndarray, SolveOutcome]:
-        if self._d2 is not None:
-            d = self.data
-            theta = np.concatenate(
-                [d.Au[k], d.Ax[k], d.lo[k], d.hi[k], (xlo, xhi, tlo, thi, d.two_delta[k], c[0], c[1])]
-            )
-            value, out = self._d2.solve(theta)
-            return (value if value is not None else np.full(2, np.nan)), out
         self._set2(k, c, xlo, xhi, tlo, thi)
         out = self._p2.solve()
         value = self._z.value if out.ok else None
         return (np.asarray(value, dtype=float) if value is not None else np.full(2, np.nan)), out
 
     def lp1(self, k: int, x: float, tlo: float, thi: float, relax: float = 0.0) -> tuple[float, SolveOutcome]:
-        if self._d1 is not None:
-            d = self.data
-            shift = d.Ax[k] * x
-            theta = np.concatenate(
-                [d.Au[k], d.lo[k] - shift - relax, d.hi[k] - shift + relax, (d.two_delta[k], tlo - x, thi - x)]
-            )
-            value, out = self._d1.solve(theta)
-            return (float(value[0]) if value is not None else float("nan")), out
         self._set1(k, x, tlo, thi, relax)
         out = self._p1.solve()
         value = self._u.value if out.ok else None
@@ -344,14 +212,34 @@ def register_stage_solver(name: str, factory: StageSolverFactory) -> None:
     STAGE_SOLVERS[name] = factory
 
 
+#: CVXPY solver name → a backend that calls that solver on directly assembled data, used unless the settings
+#: say ``direct=False`` (:mod:`.toppra_clarabel` registers ``"CLARABEL"``)
+DIRECT_SOLVERS: dict[str, StageSolverFactory] = {}
+
+
+def register_direct_solver(name: str, factory: StageSolverFactory) -> None:
+    """Register the direct backend of the CVXPY solver ``name`` (upper case)."""
+    DIRECT_SOLVERS[name] = factory
+
+
+@functools.cache
+def lp_solvers() -> tuple[str, ...]:
+    """The installed CVXPY solvers that take a stage LP (all but SCIPY), sorted; looked up once a process."""
+    import cvxpy as cp
+
+    return tuple(sorted(s for s in cp.installed_solvers() if s != "SCIPY"))
+
+
 def make_stage_solver(name: str | None, data: StageData, settings: SolverSettings) -> StageSolver:
-    """The stage solver called ``name`` (default CLARABEL through CVXPY) with ``settings``."""
+    """The stage solver called ``name`` (default CLARABEL, on directly assembled data) with ``settings``."""
     key = "CLARABEL" if name is None else str(name)
     if key in STAGE_SOLVERS:
         return STAGE_SOLVERS[key](data, dict(settings.solver_options))
     upper = key.upper()
-    lp_capable = sorted(s for s in cp.installed_solvers() if s not in ("SCIPY",))
+    lp_capable = list(lp_solvers())
     if upper not in lp_capable:
         valid = sorted(STAGE_SOLVERS) + lp_capable
         raise InvalidInputError("solver", name, f"unknown stage-LP solver; valid: {', '.join(valid)}")
-    return CvxpyStageSolver(data, upper, settings.solver_options, direct=settings.direct)
+    if settings.direct and upper in DIRECT_SOLVERS:
+        return DIRECT_SOLVERS[upper](data, dict(settings.solver_options))
+    return CvxpyStageSolver(data, upper, settings.solver_options)
