@@ -185,3 +185,39 @@ def test_the_study_suite_and_its_samples() -> None:
     assert {s.robot for s in sample.scenarios} == set(suites.STUDY_ROBOTS)  # spread over the robots
     with pytest.raises(Exception, match="--sample"):
         suites.sample_suite(study, 0)
+
+
+def test_median_and_rate_intervals() -> None:
+    from cvxtopp.bench.study_report import median_ci, rate_ci
+
+    assert median_ci(np.full(50, 2.5)) == (2.5, 2.5, 2.5)
+    m, lo, hi = median_ci(np.arange(101.0))
+    assert m == 50.0 and lo < 50.0 < hi and hi - lo < 30
+    assert all(np.isnan(v) for v in median_ci(np.array([np.nan])))
+    p, lo, hi = rate_ci(0, 10)  # Wilson: 0 of 10 → [0, z²/(n + z²)]
+    assert p == 0.0 and lo == 0.0 and hi == pytest.approx(1.959964**2 / (10 + 1.959964**2))
+    p, lo, hi = rate_ci(5, 10)
+    assert p == 0.5 and lo == pytest.approx(1 - hi)
+
+
+def test_a_study_gets_the_distribution_report_from_parquet(tmp_path: Path) -> None:
+    suite_file = tmp_path / "s.toml"
+    suite_file.write_text(
+        'kind = "study"\n[defaults]\nsmoothers = ["none"]\nsolvers = ["CLARABEL"]\npeers = false\n'
+        'methods = ["socp", "toppra-lp"]\nvelocity_limits = "none"\n'
+        '[[scenario]]\nname = "a1"\nrobot = "arm6"\npath = "random:1"\ngrids = [30]\n'
+        '[[scenario]]\nname = "a1-coll"\nrobot = "arm6"\npath = "random:1"\ngrids = [30]\nscheme = "collocation"\n'
+        '[[scenario]]\nname = "a2"\nrobot = "arm6"\npath = "random:2"\ngrids = [40]\n'
+        '[[scenario]]\nname = "a2-coll"\nrobot = "arm6"\npath = "random:2"\ngrids = [40]\nscheme = "collocation"\n'
+    )
+    out = tmp_path / "run"
+    assert cli.main(["bench", "--suite", str(suite_file), "--out", str(out)]) == 0
+    (out / "results.csv").unlink()  # the report reads the Parquet store alone
+    assert cli.main(["report", "--from", str(out), "--out", str(tmp_path / "rep")]) == 0
+    text = (tmp_path / "rep" / "README.md").read_text()
+    assert "# cvxtopp study report" in text and "2 paths on arm6" in text
+    assert "## Headline findings" in text and "[95 % CI]" in text and "Stall rate" not in text.split("##")[1]
+    assert "`cvxtopp solve --robot arm6 --path random:" in text or "_No stalls._" in text
+    figures = {p.name for p in (tmp_path / "rep" / "figures").glob("*.png")}
+    assert {"study_gap.png", "study_excess.png", "study_runtime.png", "study_runtime_vs_n.png"} <= figures
+    assert len(load_rows(tmp_path / "rep" / "results.csv")) == 2 * 2 * 3  # 2 paths, 2 schemes, 3 runs

@@ -328,6 +328,12 @@ def inverse_dynamics(model: pin.Model, q: np.ndarray, dq: np.ndarray, ddq: np.nd
     out = np.empty_like(q)
     if tree is not None:
         chunks = max(1, min(THREADS, q.shape[0] // CHUNK_POINTS))
+        if chunks == 1:  # one thread's work: no parallel region (its start-up costs more than it saves)
+            _rnea_points(
+                tree.parent, tree.rotation, tree.translation, tree.axis, tree.revolute, tree.principal, tree.mass,
+                tree.lever, tree.inertia, tree.gravity, q, dq, ddq, out, 0, q.shape[0],
+            )  # fmt: skip
+            return out
         _rnea_chunks(
             tree.parent, tree.rotation, tree.translation, tree.axis, tree.revolute, tree.principal, tree.mass,
             tree.lever, tree.inertia, tree.gravity, q, dq, ddq, out, chunks,

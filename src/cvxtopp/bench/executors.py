@@ -33,6 +33,18 @@ log = logging.getLogger(__name__)
 
 __all__ = ["DaskExecutor", "Executor", "LocalExecutor", "UnitJob", "UnitOutcome", "make_executor"]
 
+#: the environment of a LocalCluster's worker processes: one thread each for numba's and BLAS's kernels, and
+#: OpenMP threads that sleep rather than spin between parallel regions, so that ``workers`` processes use
+#: ``workers`` cores (one task at a time each) and not more
+WORKER_THREADS = {
+    "NUMBA_NUM_THREADS": "1",
+    "OMP_NUM_THREADS": "1",
+    "OPENBLAS_NUM_THREADS": "1",
+    "OMP_WAIT_POLICY": "PASSIVE",
+}
+#: Dask settings for the workers of a LocalCluster: no statistical profiler (it samples every thread's stack
+#: every 10 ms, holding the GIL, which slows a unit's solves) and no GIL monitor
+WORKER_CONFIG = {"distributed.worker.profile.enabled": False, "distributed.admin.system-monitor.gil.enabled": False}
 #: the optional packages of ``--executor dask`` (the ``study`` extra)
 DASK_EXTRA = "pip install 'cvxtopp[study]'"
 
@@ -210,7 +222,10 @@ class DaskExecutor:
         if not jobs:
             return
         distributed = _import_distributed()
+        import dask
+
         logging.getLogger("distributed").setLevel(logging.CRITICAL)  # its progress lines would break the bar
+        dask.config.set(WORKER_CONFIG)  # a LocalCluster passes it on to its workers
         cluster = None
         if self.address:
             client = distributed.Client(self.address, timeout="30s")
@@ -222,6 +237,7 @@ class DaskExecutor:
                 dashboard_address=None,
                 scheduler_kwargs={"dashboard": False},
                 silence_logs=logging.CRITICAL,
+                env=dict(WORKER_THREADS),
             )
             client = distributed.Client(cluster)
         futures: dict[object, UnitJob] = {}

@@ -32,6 +32,7 @@ from .environment import RUN_INFO, RunInfo, environment, known_scenarios, read_r
 from .findings import feasibility_findings, findings
 from .recommend import recommendations
 from .results import COLUMNS, RESULTS_CSV, SavedProfiles, figure_unit, load_rows
+from .study_report import study_markdown
 from .suites import build_path, build_robot
 from .tables import (
     EQUAL_JUMP_REL,
@@ -95,10 +96,13 @@ def rebuild_report(csv_path: str | Path, out: str | Path | None = None) -> Path:
     Parameters
     ----------
     csv_path : str or Path
-        A ``results.csv`` written by :func:`cvxtopp.bench.runner.run_suite` (possibly cut short).
+        A ``results.csv`` written by :func:`cvxtopp.bench.runner.run_suite` (possibly cut short), or a run's
+        folder (its ``results.parquet``, else its ``results.csv``). A study (``suite_kind`` ``study`` in the
+        run's ``run_info.json``) gets the study report (:mod:`cvxtopp.bench.study_report`).
     out : str or Path, optional
         Report folder; default the CSV's folder. Saved profiles and ``run_info.json`` are read from the CSV's
-        folder.
+        folder; the rows and ``run_info.json`` are copied to ``out`` when it is another folder (the input is
+        never modified).
 
     Returns
     -------
@@ -116,21 +120,26 @@ def rebuild_report(csv_path: str | Path, out: str | Path | None = None) -> Path:
         stays as it was.
     """
     csv_path = Path(csv_path)
-    src = csv_path.parent
+    src = csv_path if csv_path.is_dir() else csv_path.parent
     out = Path(out) if out is not None else src
     frame = load_rows(csv_path)  # before anything is written: an input that is not a results CSV is refused
     check_writable(out, "out")  # then a folder that cannot be written, before the figures are drawn
     info = read_run_info(src)
     dt = float(info.get("dt", 1e-3))
-    tables = _Tables.of(frame)
+    study = info.get("suite_kind") == "study"
     with staged_folder(out) as stage:  # every file first, then each moved into place: a failure changes nothing
-        # raw CSV (normalised); the run's metadata travels with it
-        atomic_write_text(stage / RESULTS_CSV, frame[list(COLUMNS)].to_csv(index=False))
-        if info and out.resolve() != src.resolve():
-            atomic_write_text(stage / RUN_INFO, json.dumps(info, indent=2, ensure_ascii=False) + "\n")
+        if out.resolve() != src.resolve():  # elsewhere, the rows (normalised) and the run's metadata go with it
+            atomic_write_text(stage / RESULTS_CSV, frame[list(COLUMNS)].to_csv(index=False))
+            if info:
+                atomic_write_text(stage / RUN_INFO, json.dumps(info, indent=2, ensure_ascii=False) + "\n")
         figs = stage / FIG_DIR
-        written = _profile_figures(frame, info, src, figs, dt) + _row_figures(frame, tables, figs, _repeats(info))
-        atomic_write_text(stage / "README.md", _markdown(frame, info, tables, written))
+        if study:  # many paths: distributions, not rows
+            text, _ = study_markdown(frame, info, figs)
+        else:
+            tables = _Tables.of(frame)
+            written = _profile_figures(frame, info, src, figs, dt) + _row_figures(frame, tables, figs, _repeats(info))
+            text = _markdown(frame, info, tables, written)
+        atomic_write_text(stage / "README.md", text)
     return out / "README.md"
 
 

@@ -25,6 +25,7 @@ import logging
 import os
 import shutil
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import pandas as pd
@@ -169,6 +170,8 @@ def run_suite(
     out.mkdir(parents=True, exist_ok=True)
     caps = capabilities(peers) if caps is None else caps
     scenarios, notices = _environment_notices(suite, caps, peers)
+    if not any(scn.peers for scn in suite.scenarios):  # no peer runs: none is planned, imported or warmed up
+        caps = replace(caps, peers=())
     for line in notices:
         log.warning(line)
     planned = {(scn.name, N): _planned_keys(scn, N, caps) for scn in scenarios for N in scn.grids}

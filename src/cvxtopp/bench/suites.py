@@ -26,6 +26,7 @@ same structure::
     name = "my-suite"
     description = "what it is for"
     certified_copies = true         # also every scenario as <name>-cert in the default scheme (certified)
+    kind = "bench"                  # or "study": many paths, a report of distributions (default "bench")
 
     [defaults]                      # any Scenario field; applies to every scenario below
     grids = [250]
@@ -297,7 +298,7 @@ def _scenario_from_mapping(entry: dict[str, object], defaults: dict[str, object]
 
 def suite_from_mapping(data: dict[str, object], source: str = "mapping") -> Suite:
     """Build a :class:`Suite` from parsed TOML/JSON (see the module docstring for the format)."""
-    valid = ("name", "description", "dt", "defaults", "scenario", "certified_copies")
+    valid = ("name", "description", "dt", "kind", "defaults", "scenario", "certified_copies")
     unknown = sorted(set(data) - set(valid))
     if unknown:
         raise InvalidInputError("suite", unknown, f"unknown top-level keys; valid: {', '.join(valid)}")
@@ -327,6 +328,7 @@ def suite_from_mapping(data: dict[str, object], source: str = "mapping") -> Suit
         description=str(data.get("description", "")),
         dt=float(dt),
         source=source,
+        kind=str(data.get("kind", "bench")),
     )
 
 
