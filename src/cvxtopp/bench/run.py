@@ -89,9 +89,11 @@ def run_bench(args: argparse.Namespace) -> int:
 
     # the closing line of the progress display (stderr), not library output
     warned = sum(n.startswith("warning during the run") for n in notices)
+    said = [f"{warned} warning(s) of the solvers"] if warned else []
+    said += [f"{len(notices) - warned} notice(s)"] if len(notices) > warned else []
     tqdm.write(
         f"cvxtopp bench {suite.name}: {len(frame)} rows ({failed} failed) in {wall:.1f} s; report {report}"
-        + (f" ({warned} warning(s) of the solvers, listed in its notices)" if warned else ""),
+        + (f" ({' and '.join(said)}, listed in its notices)" if said else ""),
         file=sys.stderr,
     )
     return 0

@@ -172,8 +172,8 @@ def run_suite(
     scenarios, notices = _environment_notices(suite, caps, peers)
     if not any(scn.peers for scn in suite.scenarios):  # no peer runs: none is planned, imported or warmed up
         caps = replace(caps, peers=())
-    for line in notices:
-        log.warning(line)
+    for line in notices:  # what was left out and why: in the report's notices, and on stderr with -v
+        log.info(line)
     planned = {(scn.name, N): _planned_keys(scn, N, caps) for scn in scenarios for N in scn.grids}
     partial = out / PARTIAL_CSV
     staging = out / PARTIAL_DIR  # the run's profiles, moved to out/profiles when it has finished
