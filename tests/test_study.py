@@ -221,3 +221,24 @@ def test_a_study_gets_the_distribution_report_from_parquet(tmp_path: Path) -> No
     figures = {p.name for p in (tmp_path / "rep" / "figures").glob("*.png")}
     assert {"study_gap.png", "study_excess.png", "study_runtime.png", "study_runtime_vs_n.png"} <= figures
     assert len(load_rows(tmp_path / "rep" / "results.csv")) == 2 * 2 * 3  # 2 paths, 2 schemes, 3 runs
+
+
+def test_parquet_holds_more_scenarios_than_pyarrows_default_partitions(tmp_path: Path) -> None:
+    from cvxtopp.bench.results import write_parquet
+
+    rows = pd.DataFrame({c: [""] * 1100 for c in COLUMNS})
+    rows["scenario"] = [f"s{k}" for k in range(1100)]
+    rows["N"], rows["method"], rows["status"], rows["duration"] = 50, "socp", "optimal", np.linspace(1, 2, 1100)
+    write_parquet(load_rows_frame(rows), tmp_path / PARQUET_DIR)
+    back = load_rows(tmp_path / PARQUET_DIR).sort_values("duration")
+    assert len(back) == 1100 and back["scenario"].nunique() == 1100
+    np.testing.assert_array_equal(back["duration"].to_numpy(), np.linspace(1, 2, 1100))
+
+
+def load_rows_frame(rows: pd.DataFrame) -> pd.DataFrame:
+    """``rows`` typed as :func:`load_rows` types a CSV (through a CSV round trip)."""
+    import io
+
+    from cvxtopp.bench import results
+
+    return results._typed(pd.read_csv(io.StringIO(rows.to_csv(index=False)), dtype=str, keep_default_na=False), "x")

@@ -45,6 +45,7 @@ class RunInfo(TypedDict, total=False):
     dt: float
     wall_time_s: float
     jobs: int
+    executor: str
     repeat: int
     environment: dict[str, str]
     notices: list[str]
@@ -111,7 +112,14 @@ def _scenario_dict(scn: Scenario) -> dict[str, object]:
 
 
 def write_run_info(
-    out: Path, suite: Suite, notices: list[str], *, wall_time_s: float, jobs: int, repeat: int = 1
+    out: Path,
+    suite: Suite,
+    notices: list[str],
+    *,
+    wall_time_s: float,
+    jobs: int,
+    repeat: int = 1,
+    executor: str = "local",
 ) -> Path:
     """Record a run's environment, suite, notices and wall time in ``out/run_info.json``.
 
@@ -129,6 +137,8 @@ def write_run_info(
         Number of processes.
     repeat : int
         How often each task ran (its row keeps the fastest run).
+    executor : str
+        Where the units ran (``--executor``: ``local``, ``dask`` or ``dask=ADDRESS``).
 
     Returns
     -------
@@ -144,6 +154,7 @@ def write_run_info(
         "wall_time_s": wall_time_s,
         "jobs": jobs,
         "repeat": repeat,
+        "executor": executor,
         "environment": environment(),
         "notices": list(notices),
         "scenarios": [_scenario_dict(s) for s in suite.scenarios],

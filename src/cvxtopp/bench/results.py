@@ -304,7 +304,8 @@ def write_parquet(frame: pd.DataFrame, folder: Path) -> Path:
     tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))
     old = folder.with_name(f".{folder.name}.old")
     try:
-        table.to_parquet(tmp / "store", partition_cols=["scenario"], index=False)
+        parts = max(1024, int(table["scenario"].nunique()))  # pyarrow refuses more than 1024 unless told
+        table.to_parquet(tmp / "store", partition_cols=["scenario"], index=False, max_partitions=parts)
         shutil.rmtree(old, ignore_errors=True)
         if folder.exists():
             os.replace(folder, old)

@@ -81,7 +81,8 @@ def run_bench(args: argparse.Namespace) -> int:
         )
     wall = time.perf_counter() - t0
     with output_errors("--out", out, f"{RESULTS_CSV} has the new rows; the previous report is unchanged"):
-        write_run_info(out, suite, notices, wall_time_s=wall, jobs=jobs, repeat=repeat)
+        spec = str(getattr(args, "executor", "local") or "local")
+        write_run_info(out, suite, notices, wall_time_s=wall, jobs=jobs, repeat=repeat, executor=spec)
         report = rebuild_report(out / RESULTS_CSV, out)
     failed = int((~frame["status"].isin(OK_STATUSES)).sum())
     log.info("bench %s: %d rows (%d failed) in %.1f s; report %s", suite.name, len(frame), failed, wall, report)

@@ -237,7 +237,9 @@ def study_markdown(frame: pd.DataFrame, info: RunInfo, figs: Path) -> tuple[str,
     ]
     wall = info.get("wall_time_s")
     if wall is not None:
-        lines += [f"Run wall time: **{float(wall):.1f} s** with `--jobs {info.get('jobs', 1)}`.", ""]
+        where = str(info.get("executor", "local"))
+        flags = f"--jobs {info.get('jobs', 1)}" + ("" if where == "local" else f" --executor {where}")
+        lines += [f"Run wall time: **{float(wall):.1f} s** with `{flags}` (start-up and warm-up included).", ""]
     lines += ["## Headline findings", ""] + [f"- {s}" for s in _headlines(rows, trade)] + [""]
     lines += ["## Per kind of run", "", md_table(_summary(rows))]
     lines += ["## Failures", ""] + _examples(rows, ~rows["ok"], "failed runs")
@@ -292,7 +294,7 @@ def _headlines(rows: pd.DataFrame, trade: pd.DataFrame) -> list[str]:
             f"toppra-lp's greedy pass stalls (more than {STALL_GAP:g} longer than the SOCP on the same collocation"
             f" grid) in {_rate_text(rate_ci(int(stall['stalled'].sum()), len(stall)))} of {len(stall)} runs."
         )
-    for (base, curve), grp in trade.groupby(["base", "curve"], sort=True):
+    for (base, curve), grp in trade.groupby(["base", "curve"], sort=True) if not trade.empty else []:
         out.append(
             f"{base} + {curve}: smoothing penalty median {_ci_text(median_ci(grp['penalty'].to_numpy()), True)}"
             f" over {len(grp)} runs; torque_jump median {fmt(float(grp['torque_jump'].median()), '.3g')} τmax."
