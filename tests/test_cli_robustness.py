@@ -351,3 +351,13 @@ def test_cli_errors_name_the_flag_not_the_api_field(capsys, argv: list[str], nee
     line = assert_one_line_error(code, err, needle)
     for api in ("max_jump=", "dt=0", "grid=1", "smoother="):
         assert f" {api}" not in line and f"error: {api}" not in line
+
+
+def test_a_solver_that_caught_sigint_itself_ends_the_program() -> None:
+    """SCS installs its own SIGINT handler during a solve and returns 'interrupted': that is the user's Ctrl-C."""
+    from cvxtopp.formulations.base import SolveOutcome, check_outcome
+
+    with pytest.raises(KeyboardInterrupt, match="interrupted"):
+        check_outcome(SolveOutcome("solver_error", "interrupted", 10, 0.1), "socp", "SCS")
+    with pytest.raises(ct.SolverError):
+        check_outcome(SolveOutcome("solver_error", "failure", 10, 0.1), "socp", "SCS")

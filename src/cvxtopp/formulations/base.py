@@ -140,7 +140,11 @@ class CvxpySolve:
 
 
 def check_outcome(outcome: SolveOutcome, method: str, solver: str, stage: int = -1) -> None:
-    """Raise SolverError unless a solution is present; warn when it is inaccurate."""
+    """Raise SolverError unless a solution is present; warn when it is inaccurate. A solver that caught SIGINT
+    itself (SCS does, during its solve, and returns 'interrupted') raises KeyboardInterrupt: the user's Ctrl-C
+    ends the program, not this one solve."""
+    if not outcome.ok and "interrupt" in str(outcome.raw_status).lower():
+        raise KeyboardInterrupt(f"{method}/{solver}: the solver was interrupted ({outcome.raw_status})")
     if not outcome.ok:
         raise SolverError(method, solver, outcome.raw_status, stage=stage, detail=f"cvxpy status {outcome.status}")
     if outcome.inaccurate:
