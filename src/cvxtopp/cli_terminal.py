@@ -93,22 +93,23 @@ def on_sigterm_raise() -> object:
         return None
 
 
-#: the library's name of a field → the option of ``cvxtopp solve`` that sets it and its ``args`` attribute; the
-#: limits (True) also name the library's field, since the option's value is not the value refused
+#: the library's name of a field → the option of ``cvxtopp solve`` that sets it (its ``args`` attribute is the
+#: option's name with ``_`` for ``-``); the limits (True) also name the library's field, since the option's value
+#: is not the value refused
 FLAG_OF = {
-    "max_jump": ("--max-jump", "max_jump", False),
-    "dt": ("--dt", "dt", False),
-    "grid": ("--grid", "grid", False),
-    "scheme": ("--scheme", "scheme", False),
-    "sd_start": ("--sd-start", "sd_start", False),
-    "sd_end": ("--sd-end", "sd_end", False),
-    "coulomb": ("--coulomb", "coulomb", True),
-    "viscous": ("--viscous", "viscous", True),
-    "velocity_limits": ("--vel-limit", "vel_limit", True),
-    "acceleration_limits": ("--acc-limit", "acc_limit", True),
-    "method": ("--method", "method", False),
-    "solver": ("--solver", "solver", False),
-    "smoother": ("--smooth", "smooth", False),
+    "max_jump": ("--max-jump", False),
+    "dt": ("--dt", False),
+    "grid": ("--grid", False),
+    "scheme": ("--scheme", False),
+    "sd_start": ("--sd-start", False),
+    "sd_end": ("--sd-end", False),
+    "coulomb": ("--coulomb", True),
+    "viscous": ("--viscous", True),
+    "velocity_limits": ("--vel-limit", True),
+    "acceleration_limits": ("--acc-limit", True),
+    "method": ("--method", False),
+    "solver": ("--solver", False),
+    "smoother": ("--smooth", False),
 }
 
 
@@ -120,16 +121,15 @@ def in_flag_terms(exc: CvxtoppError, args: argparse.Namespace) -> str:
     mapped = FLAG_OF.get(exc.field)
     if exc.field == "torque_limits":  # set by --torque-limit, scaled by --torque-scale
         if getattr(args, "torque_limit", None) is not None:
-            mapped = ("--torque-limit", "torque_limit", True)
+            mapped = ("--torque-limit", True)
         elif getattr(args, "torque_scale", 1.0) != 1.0:
-            mapped = ("--torque-scale", "torque_scale", True)
+            mapped = ("--torque-scale", True)
     if mapped is None:
         return str(exc)
-    flag, dest, name_api = mapped
+    flag, name_api = mapped
     reason = exc.reason.replace(f"{exc.field}=", f"{flag} ") + (f" (API: {exc.field})" if name_api else "")
-    typed = getattr(args, dest, None)
+    typed = getattr(args, flag[2:].replace("-", "_"), None)
     shown = exc.value if typed is None else typed
     if shown is None:
         return f"{flag}: {reason}"
-    text = repr(shown)
-    return f"{flag}={text if len(text) <= 80 else text[:77] + '...'}: {reason}"
+    return str(InvalidInputError(flag, shown, reason))

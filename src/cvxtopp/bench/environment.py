@@ -12,6 +12,7 @@ import os
 import platform
 from dataclasses import asdict
 from datetime import datetime, timezone
+from functools import cache
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import TypedDict
@@ -52,8 +53,10 @@ class RunInfo(TypedDict, total=False):
     scenarios: list[dict[str, object]]
 
 
+@cache
 def package_version(dist: str) -> str:
-    """The installed version of the distribution ``dist``, or ``"not installed"``."""
+    """The installed version of the distribution ``dist``, or ``"not installed"`` (looked up once per process:
+    every bench row carries cvxtopp's)."""
     try:
         return version(dist)
     except PackageNotFoundError:

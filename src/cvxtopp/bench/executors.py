@@ -114,8 +114,7 @@ def _worker_init(caps: Capabilities, warm: bool, parent_pid: int = 0) -> None:  
     if parent_pid:
         _die_with_parent(parent_pid)
     if warm:
-        with capture():  # the warm-up's warnings are not the user's
-            warm_up(caps)
+        warm_up(caps)
 
 
 def _terminate_pool(pool: ProcessPoolExecutor) -> None:
@@ -155,8 +154,7 @@ class LocalExecutor:
             return
         if self.jobs <= 1:
             if self.warm:
-                with capture():
-                    warm_up(jobs[0].caps)
+                warm_up(jobs[0].caps)
             for job in jobs:
                 rows, messages = run_job(job)
                 yield UnitOutcome(job, rows, messages)
@@ -190,8 +188,7 @@ def run_job_warm(job: UnitJob) -> tuple[list[dict[str, object]], list[str]]:  # 
     """:func:`run_job`, after warming this process up once (a worker started to replace a dead one, too)."""
     global _warmed
     if not _warmed:
-        with capture():  # the warm-up's warnings are not the user's
-            warm_up(job.caps)
+        warm_up(job.caps)
         _warmed = True
     return run_job(job)
 

@@ -61,7 +61,8 @@ def run_bench(args: argparse.Namespace) -> int:
     jobs = 1 if jobs is None else jobs
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise InvalidInputError("--jobs", jobs, "must be an integer >= 1 (the number of worker processes)")
-    executor = make_executor(str(getattr(args, "executor", "local") or "local"), jobs)
+    where = str(getattr(args, "executor", "local") or "local")
+    executor = make_executor(where, jobs)
     check_writable(out, "--out")  # a read-only place or a full disk is refused before anything is solved
     t0 = time.perf_counter()
     repeat = getattr(args, "repeat", 1)
@@ -81,8 +82,7 @@ def run_bench(args: argparse.Namespace) -> int:
         )
     wall = time.perf_counter() - t0
     with output_errors("--out", out, f"{RESULTS_CSV} has the new rows; the previous report is unchanged"):
-        spec = str(getattr(args, "executor", "local") or "local")
-        write_run_info(out, suite, notices, wall_time_s=wall, jobs=jobs, repeat=repeat, executor=spec)
+        write_run_info(out, suite, notices, wall_time_s=wall, jobs=jobs, repeat=repeat, executor=where)
         report = rebuild_report(out / RESULTS_CSV, out)
     failed = int((~frame["status"].isin(OK_STATUSES)).sum())
     log.info("bench %s: %d rows (%d failed) in %.1f s; report %s", suite.name, len(frame), failed, wall, report)

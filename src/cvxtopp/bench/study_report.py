@@ -89,8 +89,7 @@ def _stall_candidates(rows: pd.DataFrame) -> pd.Series:
 
 def _command(row: pd.Series) -> str:
     parts = ["cvxtopp solve", f"--robot {row['robot']}", f"--path {row['path']}", f"--grid {row['N']}"]
-    method = "toppra-lp" if row["method"] == "toppra-lp" else row["method"]
-    parts.append(f"--method {method}")
+    parts.append(f"--method {row['method']}")
     if row["solver"] == "exact":
         parts.append("--solver exact")
     if row["scheme"] != "interpolation":

@@ -24,6 +24,7 @@ from ..errors import CvxtoppError, InfeasibleError, InvalidInputError, SolverErr
 from ..feasibility import CONTINUOUS_LIMIT
 from ..problem import Problem
 from ..result import Result
+from .capture import capture
 from .environment import package_version
 from .peers import peer_result
 from .plan import Capabilities, Task, _spec, plan_unit, task_options
@@ -234,8 +235,14 @@ def warm_up(caps: Capabilities) -> float:
     """Run every planned kind of task once on a tiny problem (circle, N = 20) and discard the results.
 
     The first call of a solver in a process pays for imports, compilation and caches; without this the first
-    unit's runtimes would carry that cost and bend the runtime-vs-N slopes. Returns the time spent [s].
+    unit's runtimes would carry that cost and bend the runtime-vs-N slopes. Its warnings are not the user's: they
+    are captured and dropped (:func:`~cvxtopp.bench.capture.capture`). Returns the time spent [s].
     """
+    with capture():
+        return _warm_up(caps)
+
+
+def _warm_up(caps: Capabilities) -> float:
     t0 = time.perf_counter()
     scn = Scenario("warm-up", "two-link", "circle", grids=(20,), solvers=("all",))
     try:
