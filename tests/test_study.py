@@ -68,6 +68,28 @@ def test_dask_local_cluster_gives_the_rows_of_the_local_executor(tmp_path: Path)
     _same_rows(load_rows(tmp_path / "b"), load_rows(tmp_path / "b" / "results.csv"))
 
 
+def _numba_threads() -> tuple[int, int, str]:
+    import numba
+
+    return numba.config.NUMBA_NUM_THREADS, numba.get_num_threads(), os.environ.get("OMP_WAIT_POLICY", "")
+
+
+def test_workers_run_numba_on_one_thread_from_their_start() -> None:
+    """Two worker processes on two cores: each must use one. A spawned worker imports numba (which reads its
+    thread count) before it runs a task, so the environment must be there before the process starts."""
+    client, cluster = executors.DaskExecutor(workers=1, warm=False).connect()
+    try:
+        assert list(client.run(_numba_threads).values()) == [(1, 1, "PASSIVE")]
+    finally:
+        client.close()
+        cluster.close()
+    # a worker whose environment lacked it (a ``dask worker`` started by hand) is limited at its first task
+    code = "from cvxtopp.bench import executors as e; e.limit_threads(); import numba; print(numba.get_num_threads())"
+    env = {k: v for k, v in ENV.items() if k not in executors.WORKER_THREADS}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
+    assert out.stdout.split() == ["1"], out.stderr
+
+
 def _start(args: list[str], **kwargs) -> subprocess.Popen:
     return subprocess.Popen(args, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, **kwargs)
 

@@ -19,6 +19,7 @@ import sys
 import time
 from collections.abc import Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
@@ -33,9 +34,10 @@ log = logging.getLogger(__name__)
 
 __all__ = ["DaskExecutor", "Executor", "LocalExecutor", "UnitJob", "UnitOutcome", "make_executor"]
 
-#: the environment of a LocalCluster's worker processes: one thread each for numba's and BLAS's kernels, and
-#: OpenMP threads that sleep rather than spin between parallel regions, so that ``workers`` processes use
-#: ``workers`` cores (one task at a time each) and not more
+#: the environment of every worker process: one thread each for numba's and BLAS's kernels, and OpenMP threads
+#: that sleep rather than spin between parallel regions, so that ``workers`` processes use ``workers`` cores (one
+#: task at a time each) and not more. It is set before a worker process starts (:func:`_environ`, and Dask's
+#: ``pre-spawn-environ``): a spawned process imports numba, which reads it, before it runs anything of ours
 WORKER_THREADS = {
     "NUMBA_NUM_THREADS": "1",
     "OMP_NUM_THREADS": "1",
@@ -110,9 +112,38 @@ def _die_with_parent(parent_pid: int) -> None:  # pragma: no cover - runs in a c
         os._exit(1)
 
 
+def limit_threads() -> None:
+    """Run this process's numba kernels on one thread, with OpenMP threads that sleep when idle.
+
+    For a worker whose environment did not have :data:`WORKER_THREADS` when it started (a ``dask worker`` started
+    by hand): numba has read its thread count by then, so it is set at run time, before the first parallel kernel
+    starts numba's OpenMP pool (which reads ``OMP_WAIT_POLICY``).
+    """
+    os.environ.update(WORKER_THREADS)
+    import numba
+
+    numba.set_num_threads(1)
+
+
+@contextmanager
+def _environ(values: dict[str, str]) -> Iterator[None]:
+    """``os.environ`` updated by ``values`` while the block runs (the processes it spawns inherit them)."""
+    saved = {key: os.environ.get(key) for key in values}
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+
+
 def _worker_init(caps: Capabilities, warm: bool, parent_pid: int = 0) -> None:  # pragma: no cover - child
     if parent_pid:
         _die_with_parent(parent_pid)
+    limit_threads()
     if warm:
         warm_up(caps)
 
@@ -170,7 +201,8 @@ class LocalExecutor:
             initargs=(jobs[0].caps, self.warm, os.getpid()),
         )
         try:
-            futures = {pool.submit(run_job, job): job for job in jobs}
+            with _environ(WORKER_THREADS):  # the workers are spawned by the first submits
+                futures = {pool.submit(run_job, job): job for job in jobs}
             for fut in as_completed(futures):
                 rows, messages = fut.result()
                 yield UnitOutcome(futures[fut], rows, messages)
@@ -188,6 +220,7 @@ def run_job_warm(job: UnitJob) -> tuple[list[dict[str, object]], list[str]]:  # 
     """:func:`run_job`, after warming this process up once (a worker started to replace a dead one, too)."""
     global _warmed
     if not _warmed:
+        limit_threads()
         warm_up(job.caps)
         _warmed = True
     return run_job(job)
@@ -214,29 +247,34 @@ class DaskExecutor:
     retries: int = 2
     warm: bool = True
 
+    def connect(self):  # returns (distributed.Client, distributed.LocalCluster or None)
+        """A client of the cluster: the scheduler at :attr:`address`, or a new ``LocalCluster`` of :attr:`workers`
+        processes whose environment has :data:`WORKER_THREADS` from their start (and the cluster, to close)."""
+        distributed = _import_distributed()
+        import dask
+
+        logging.getLogger("distributed").setLevel(logging.CRITICAL)  # its progress lines would break the bar
+        spawn_environ = {**dask.config.get("distributed.nanny.pre-spawn-environ", {}), **WORKER_THREADS}
+        # a LocalCluster passes these on to its workers; the environment is set before each worker is spawned
+        dask.config.set({**WORKER_CONFIG, "distributed.nanny.pre-spawn-environ": spawn_environ})
+        if self.address:
+            return distributed.Client(self.address, timeout="30s"), None
+        cluster = distributed.LocalCluster(
+            n_workers=self.workers,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            scheduler_kwargs={"dashboard": False},
+            silence_logs=logging.CRITICAL,
+        )
+        return distributed.Client(cluster), cluster
+
     def run(self, jobs: Sequence[UnitJob]) -> Iterator[UnitOutcome]:
         """Submit every job; one outcome per job as its task completes (or finally fails)."""
         if not jobs:
             return
         distributed = _import_distributed()
-        import dask
-
-        logging.getLogger("distributed").setLevel(logging.CRITICAL)  # its progress lines would break the bar
-        dask.config.set(WORKER_CONFIG)  # a LocalCluster passes it on to its workers
-        cluster = None
-        if self.address:
-            client = distributed.Client(self.address, timeout="30s")
-        else:
-            cluster = distributed.LocalCluster(
-                n_workers=self.workers,
-                threads_per_worker=1,
-                processes=True,
-                dashboard_address=None,
-                scheduler_kwargs={"dashboard": False},
-                silence_logs=logging.CRITICAL,
-                env=dict(WORKER_THREADS),
-            )
-            client = distributed.Client(cluster)
+        client, cluster = self.connect()
         futures: dict[object, UnitJob] = {}
         work = run_job_warm if self.warm else run_job
         try:
