@@ -24,6 +24,7 @@ PLACE = {
     "cvxtopp.joints": "robot/path",
     "cvxtopp.rnea": "robot/path",
     "cvxtopp.path": "robot/path",
+    "cvxtopp.spline": "robot/path",
     "cvxtopp.trajectory": "robot/path",
     "cvxtopp.diagnose": "robot/path",
     "cvxtopp.dynamics": "dynamics",

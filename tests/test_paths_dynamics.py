@@ -96,3 +96,44 @@ def test_midpoint_scheme_evaluates_at_interval_centres(circle, two_link) -> None
     problem = ct.Problem(two_link, circle, 10, scheme="midpoint")
     np.testing.assert_allclose(problem.points.s, 0.5 * (problem.s[:-1] + problem.s[1:]))
     assert problem.rows.F.shape == (10, 2)
+
+
+@pytest.mark.parametrize("W", [2, 3, 4, 5, 9, 60])
+def test_waypoint_spline_equals_scipys_cubic_spline(W: int) -> None:
+    """The spline of :meth:`JointPath.from_waypoints` is scipy's ``CubicSpline`` (not-a-knot from four points,
+    natural below) to rounding, with every derivative up to the third, inside and past the ends."""
+    from scipy.interpolate import CubicSpline
+
+    rng = np.random.default_rng(W)
+    for scale in (1e-3, 1.0, 1e3):
+        s = np.cumsum(rng.uniform(0.05, 2.0, W)) * scale
+        q = rng.normal(size=(W, 3))
+        path = ct.JointPath.from_waypoints(s, q)
+        reference = CubicSpline(s, q, axis=0, bc_type="not-a-knot" if W >= 4 else "natural")
+        at = np.linspace(s[0] - 0.1 * (s[-1] - s[0]), s[-1] + 0.1 * (s[-1] - s[0]), 501)
+        for order in range(4 if W > 2 else 2):
+            ours, theirs = path.evaluate(at, order), reference(at, order)
+            assert np.abs(ours - theirs).max() <= 1e-12 * np.abs(theirs).max(), (scale, order)
+        q_all, dq_all, ddq_all = path.derivatives(at)
+        assert np.array_equal(q_all, path.q(at)) and np.array_equal(dq_all, path.dq(at))
+        assert np.array_equal(ddq_all, path.ddq(at))
+    line = ct.JointPath.from_waypoints(np.array([0.0, 2.0]), np.array([[1.0], [5.0]]))
+    assert np.array_equal(line.ddq(np.array([0.3, 1.7])), np.zeros((2, 1)))
+
+
+def test_a_solve_loads_neither_scipy_interpolate_nor_optimize() -> None:
+    """A cold ``cvxtopp solve`` imports what it uses: the spline is ours, and the diagnosis's LP solver loads only
+    when a problem is diagnosed (docs/performance-notes.md, cold start)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, cvxtopp as ct\n"
+        "r = ct.Robot.two_link()\n"
+        "p = ct.JointPath.random_waypoints(2, seed=3)\n"
+        "ct.solve(ct.Problem(r, p, grid=60), method='toppra-lp', solver='exact')\n"
+        "print(sorted(m for m in ('scipy.interpolate', 'scipy.optimize', 'cvxpy') if m in sys.modules))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["[]"]

@@ -36,12 +36,20 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
-from scipy.optimize import linprog
 
 from .errors import CvxtoppError, InfeasibleError, SolverError
 
 if TYPE_CHECKING:
     from .problem import Problem
+
+
+def _linprog(*args, **kwargs):  # returns scipy.optimize.OptimizeResult
+    """scipy's ``linprog`` (HiGHS), imported at its first use: a solve that needs no diagnosis never loads
+    ``scipy.optimize``, which is most of a cold process's start-up."""
+    from scipy.optimize import linprog
+
+    return linprog(*args, **kwargs)
+
 
 log = logging.getLogger(__name__)
 
@@ -215,7 +223,7 @@ class _Stages:
         """min (sign=+1) or max (sign=−1) of x (target "x") or x + 2Δu ("next") at stage k, x ∈ [xlo, xhi]."""
         A, b = self._constraints(k, slack=False)
         c = np.array([0.0, 1.0]) if target == "x" else np.array([self.two_delta[k], 1.0])
-        res = linprog(sign * c, A_ub=A, b_ub=b, bounds=[(None, None), (xlo, xhi)], method="highs")
+        res = _linprog(sign * c, A_ub=A, b_ub=b, bounds=[(None, None), (xlo, xhi)], method="highs")
         if res.status != 0:
             return None
         return float(c @ res.x)
@@ -235,7 +243,7 @@ class _Stages:
             sc = max(1.0, float(target[1]))
             A = np.vstack([A, [[dd, 1.0, -sc]], [[-dd, -1.0, -sc]]])
             b = np.concatenate([b, [target[1], -target[0]]])
-        res = linprog(
+        res = _linprog(
             np.array([0.0, 0.0, 1.0]),
             A_ub=A,
             b_ub=b,
@@ -403,7 +411,7 @@ def _extreme_into(stages: _Stages, k: int, target: np.ndarray, sign: float) -> f
     dd = stages.two_delta[k]
     A = np.vstack([A, [[dd, 1.0]], [[-dd, -1.0]]])
     b = np.concatenate([b, [target[1]], [-target[0]]])
-    res = linprog(
+    res = _linprog(
         np.array([0.0, sign]), A_ub=A, b_ub=b, bounds=[(None, None), (0.0, float(stages.x_up[k]))], method="highs"
     )
     if res.status != 0:

@@ -10,13 +10,11 @@ import numbers
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
-from .compiled import jit
 from .errors import InvalidInputError, integer, real, real_array
+from .spline import SplineEvaluator, cubic_coefficients
 
 __all__ = ["JointPath", "PATH_SPECS"]
 
@@ -141,20 +139,16 @@ class JointPath:
                 f"the path coordinate must span {S_SPAN_MIN:g} to {S_SPAN_MAX:g} (and |s| <= {S_SPAN_MAX:g});"
                 " rescale s",
             )
-        bc: Literal["not-a-knot", "natural"] = "not-a-knot" if s.shape[0] >= 4 else "natural"
-        try:
-            with np.errstate(all="ignore"):
-                spline = CubicSpline(s, q, axis=0, bc_type=bc)
-            finite = bool(np.isfinite(spline.c).all())
-        except ValueError:  # scipy refuses the non-finite slopes an overflowing s gives (inputs checked above)
-            finite = False
-        if not finite:
+        coefficients = cubic_coefficients(s, q)
+        if not np.isfinite(coefficients).all():
             raise InvalidInputError(
                 "s",
                 (float(s[0]), float(s[-1])),
                 "the spline through the waypoints overflows (s spans too many orders of magnitude); rescale s",
             )
-        return cls(SplineEvaluator(spline), float(s[0]), float(s[-1]), q.shape[1], name, breakpoints=s[1:-1].copy())
+        return cls(
+            SplineEvaluator(s, coefficients), float(s[0]), float(s[-1]), q.shape[1], name, breakpoints=s[1:-1].copy()
+        )
 
     @classmethod
     def from_csv(cls, path: str | Path, dof: int | None = None) -> JointPath:
@@ -294,41 +288,3 @@ class JointPath:
         q = rng.uniform(lo, hi, size=(n_waypoints, dof))
         chord = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(q, axis=0), axis=1))])
         return cls.from_waypoints(chord / chord[-1], q, name=f"random{seed}")
-
-
-class SplineEvaluator:
-    """``evaluate(s, order)`` of a scipy :class:`~scipy.interpolate.CubicSpline` (extrapolating its end pieces),
-    with :meth:`all` giving q, q′ and q″ from one interval search and one Horner pass per point."""
-
-    def __init__(self, spline: CubicSpline) -> None:
-        self._derivs = (spline, spline.derivative(1), spline.derivative(2))
-        self._x = np.ascontiguousarray(spline.x, dtype=float)
-        self._c = np.ascontiguousarray(spline.c, dtype=float)  # (4, m, n): c[i] multiplies (s − x_k)^(3 − i)
-
-    def __call__(self, s: np.ndarray, order: int) -> np.ndarray:
-        return self._derivs[order](s)
-
-    def all(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(q, q′, q″) at ``s`` (P,), each (P, n)."""
-        k = np.clip(np.searchsorted(self._x, s, side="right") - 1, 0, self._x.shape[0] - 2)
-        n = self._c.shape[2]
-        q, dq, ddq = (np.empty((s.shape[0], n)) for _ in range(3))
-        _cubic_all(self._x, self._c, s, k, q, dq, ddq)
-        return q, dq, ddq
-
-
-@jit
-def _cubic_all(x, c, s, piece, q, dq, ddq):
-    """A cubic piecewise polynomial and its first two derivatives, summed by ascending powers of (s − x_k) in
-    the order of scipy's PPoly evaluation (the derivatives' coefficients 3c₀, 2c₁, c₂ and 6c₀, 2c₁), so the
-    values equal :meth:`SplineEvaluator.__call__`'s."""
-    for p in range(s.shape[0]):
-        k = piece[p]
-        d = s[p] - x[k]
-        d2 = d * d
-        d3 = d2 * d
-        for j in range(c.shape[2]):
-            c0, c1, c2, c3 = c[0, k, j], c[1, k, j], c[2, k, j], c[3, k, j]
-            q[p, j] = c3 + c2 * d + c1 * d2 + c0 * d3
-            dq[p, j] = c2 + (2.0 * c1) * d + (3.0 * c0) * d2
-            ddq[p, j] = 2.0 * c1 + (6.0 * c0) * d

@@ -25,7 +25,6 @@ import time
 from collections.abc import Mapping
 
 import numpy as np
-import scipy.sparse as sp
 
 from ..compiled import HAVE_NUMBA
 from .base import SolveOutcome
@@ -192,6 +191,8 @@ class ClarabelStageSolver(StageSolver):
 
     def _make(self, n: int, q: np.ndarray, A: np.ndarray, b: np.ndarray, settings: object) -> object:
         """A new Clarabel solver on the data (A given as its CSC values, pattern of :func:`_pattern`)."""
+        import scipy.sparse as sp  # here, not at import: a solve by another method never loads it
+
         m = b.size
         indices, indptr = _pattern(n, m)
         matrix = sp.csc_matrix((A, indices, indptr), shape=(m, n))
