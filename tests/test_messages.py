@@ -196,3 +196,26 @@ def test_a_solved_profile_beyond_the_limits_of_an_infeasible_problem_is_infeasib
     assert "but the limits are exceeded by 0.001" in str(info.value) and "against gravity" in str(info.value)
     sticky = _circle(ct.Robot.two_link(torque_limits=(1.0, 0.5), viscous=0.1), 20)
     _raise_if_infeasible(dataclasses.replace(result, problem=sticky), 1e-3)  # viscous: not conclusive
+
+
+def test_at_the_edge_of_feasibility_the_methods_agree_or_the_socp_says_inaccurate() -> None:
+    """docs/tolerances.md, "At the edge of feasibility": 1e-8 of the limits on either side of t* (two-link circle,
+    N = 1000, certified) both methods raise InfeasibleError below, and above toppra-lp's exact stage LPs give a
+    duration that falls as the limits grow; an SOCP result that undercuts it by more than the grid tolerance is
+    never called optimal (the duration there is determined only to κ·ε, a few per cent)."""
+    t_star = 0.6039600387134387 / (1 - 1e-8)
+    base = ct.Robot.two_link()
+
+    def at(delta: float) -> ct.Problem:
+        scale = t_star * (1 + delta)
+        limits = np.stack([base.torque_lower * scale, base.torque_upper * scale], axis=1)
+        return _circle(base.with_limits(torque_limits=limits), 1000)
+
+    below = at(-1e-8)
+    for method, solver in (("toppra-lp", "exact"), ("socp", None)):
+        with pytest.raises(ct.InfeasibleError):
+            ct.solve(below, method, solver)
+    durations = [ct.solve(at(d), "toppra-lp", "exact").duration for d in (1e-8, 2e-8, 1e-7)]
+    assert durations[0] > durations[1] > durations[2]
+    socp = ct.solve(at(1e-8), "socp")
+    assert socp.status == "inaccurate" or socp.duration >= durations[0] * (1 - 1e-6)
