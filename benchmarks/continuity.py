@@ -33,7 +33,7 @@ from cvxtopp.bench import suites
 from cvxtopp.bench.peers import peer_result
 from cvxtopp.bench.runner import capabilities
 from cvxtopp.feasibility import brute_force_excess
-from cvxtopp.trajectory import atomic_write_text
+from cvxtopp.files import atomic_write_text
 
 REPO = Path(__file__).resolve().parents[1]
 

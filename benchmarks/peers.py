@@ -53,7 +53,7 @@ import numpy as np
 import pinocchio as pin
 
 import cvxtopp as ct
-from cvxtopp.trajectory import atomic_write_text
+from cvxtopp.files import atomic_write_text
 
 log = logging.getLogger("cvxtopp.benchmarks.peers")
 

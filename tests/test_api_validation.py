@@ -111,11 +111,11 @@ def test_path_evaluator_nan_in_second_derivative_only(robot, path):
 # ---------------------------------------------------------------------------------------------- trajectory
 @pytest.mark.parametrize("dt", ["0.01", None, True, [0.01], 0.0, -0.01, math.nan, math.inf, 1j])
 def test_trajectory_bad_dt(result, dt):
-    _refused("dt", result.trajectory, dt=dt)
+    _refused("dt", result.trajectory().sample, dt=dt)
 
 
 def test_trajectory_numpy_dt(result):
-    assert result.trajectory(dt=np.float64(0.05)).t[-1] == pytest.approx(result.duration)
+    assert result.trajectory().sample(dt=np.float64(0.05)).t[-1] == pytest.approx(result.duration)
 
 
 # ---------------------------------------------------------------------------------------------- Robot
@@ -240,7 +240,7 @@ def _call(entry: str, value: object, slot: str) -> None:
         elif entry == "two_link":
             ct.Robot.two_link(**{slot: value})
         elif entry == "trajectory":
-            _RESULT.trajectory(dt=value)
+            _RESULT.trajectory().sample(dt=value)
 
 
 SLOTS = {

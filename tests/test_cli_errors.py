@@ -245,7 +245,7 @@ def test_trajectory_csv_is_complete(tmp_path: Path, capsys) -> None:
 
 
 def test_a_crash_while_writing_leaves_the_old_file_and_no_temporary(tmp_path: Path, capsys, monkeypatch) -> None:
-    import cvxtopp.trajectory
+    import cvxtopp.files
 
     out = tmp_path / "traj.csv"
     out.write_text("previous complete contents\n")
@@ -253,7 +253,7 @@ def test_a_crash_while_writing_leaves_the_old_file_and_no_temporary(tmp_path: Pa
     def crash(src, dst):
         raise KeyboardInterrupt  # the process dies between writing the temporary file and the rename
 
-    monkeypatch.setattr(cvxtopp.trajectory.os, "replace", crash)
+    monkeypatch.setattr(cvxtopp.files.os, "replace", crash)
     code = cli.main(["solve", *GRID, "--trajectory-csv", str(out)])  # Ctrl-C: one line, exit 130
     assert code == cli.EXIT_INTERRUPTED
     assert capsys.readouterr().err.strip() == "cvxtopp: interrupted"
@@ -263,7 +263,7 @@ def test_a_crash_while_writing_leaves_the_old_file_and_no_temporary(tmp_path: Pa
 
 def test_unwritable_trajectory_csv_is_an_input_error(tmp_path: Path, capsys) -> None:
     code, _, err = run(["solve", *GRID, "--trajectory-csv", str(tmp_path)], capsys)  # a directory
-    assert_one_line_error(code, err, "trajectory_csv=", "cannot be written")
+    assert_one_line_error(code, err, "--trajectory-csv=", "cannot be written")
 
 
 # ---------------------------------------------------------------------------------------------- argparse

@@ -128,3 +128,26 @@ def test_readme_command_line_example_runs_verbatim_from_any_folder(tmp_path: Pat
     assert done.stdout.count(": optimal") == 2 and "improved-bezier on arm6/my_path" in done.stdout
     header = (tmp_path / "my_traj.csv").read_text().splitlines()[0]
     assert header.startswith("t,s,")
+
+
+def readme_section(heading: str) -> str:
+    """The README's text under ``## heading``, up to the next ``## `` heading."""
+    text = (ROOT / "README.md").read_text()
+    match = re.search(rf"^## {re.escape(heading)}[ \t]*\n(.*?)(?=^## |\Z)", text, flags=re.M | re.S)
+    assert match, f"README has no section {heading!r}"
+    return match.group(1)
+
+
+def test_readme_using_the_result_runs_verbatim(tmp_path: Path, monkeypatch, capsys) -> None:
+    blocks = re.findall(r"```python\n(.*?)```", readme_section("Using the result"), flags=re.S)
+    assert blocks, "the section has no python example"
+    monkeypatch.chdir(tmp_path)
+    for block in blocks:
+        if "toppra" in block:
+            pytest.importorskip("toppra")
+        exec(compile(block, "README.md", "exec"), {})
+    out = capsys.readouterr().out
+    assert "('joint1', 'joint2')" in out
+    message = ct.RosTrajectory.from_json(tmp_path / "traj.json")
+    table = np.loadtxt(tmp_path / "traj.csv", delimiter=",", skiprows=1)
+    np.testing.assert_allclose(message.t, table[:, 0], rtol=0, atol=1e-9)

@@ -49,7 +49,7 @@ def verified(problem: ct.Problem, result: ct.Result, *, allow_inaccurate: bool =
     assert np.isfinite(result.duration) and result.duration > 0
     assert np.isfinite(result.profile.b).all() and np.isfinite(result.profile.a).all()
     assert metrics.grid_violation(problem, result.profile) <= tol.GRID_VIOLATION
-    traj = result.trajectory(dt=result.duration / 400)
+    traj = result.trajectory().sample(result.duration / 400)
     for name in ("t", "s", "sd", "sdd", "q", "dq", "ddq", "tau"):
         assert np.isfinite(getattr(traj, name)).all(), name
     assert (np.diff(traj.t) > 0).all()

@@ -287,7 +287,7 @@ def test_friction_negative(field: str) -> None:
 def test_bad_dt(two_link: ct.Robot, small_problem: ct.Problem) -> None:
     result = ct.solve(small_problem, "socp")
     with pytest.raises(ct.InvalidInputError) as info:
-        result.trajectory(dt=0.0)
+        result.trajectory().sample(dt=0.0)
     _field(info, "dt")
 
 

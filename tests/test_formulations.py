@@ -105,7 +105,7 @@ def test_closed_form_converges_on_uneven_grids() -> None:
 
 def test_trajectory_time_and_torques(circle_results, two_link) -> None:
     problem, socp, _ = circle_results
-    traj = socp.trajectory(dt=1e-3)
+    traj = socp.trajectory().sample(1e-3)
     assert (np.diff(traj.t) > 0).all()
     assert traj.t[-1] == pytest.approx(socp.duration, rel=1e-12)
     np.testing.assert_allclose(traj.q[-1], problem.path.q(problem.s[-1])[0], atol=1e-9)
@@ -113,7 +113,7 @@ def test_trajectory_time_and_torques(circle_results, two_link) -> None:
     # the sampled s(t) reaches each grid point at that grid point's time
     times = socp.profile.times()
     k = 500
-    sub = ct.Result.trajectory(socp, dt=times[k] / 50)
+    sub = ct.Result.trajectory(socp).sample(dt=times[k] / 50)
     idx = np.argmin(np.abs(sub.t - times[k]))
     assert sub.s[idx] == pytest.approx(problem.s[k], abs=1e-6)
 

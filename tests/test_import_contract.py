@@ -20,10 +20,13 @@ LAYERS = ("errors", "robot/path", "dynamics", "problem", "formulations", "smooth
 PLACE = {
     "cvxtopp.errors": "errors",
     "cvxtopp.compiled": "errors",
+    "cvxtopp.files": "errors",
     "cvxtopp.robot": "robot/path",
     "cvxtopp.joints": "robot/path",
     "cvxtopp.rnea": "robot/path",
     "cvxtopp.path": "robot/path",
+    "cvxtopp.ros": "robot/path",
+    "cvxtopp.samples": "robot/path",
     "cvxtopp.trajectory": "robot/path",
     "cvxtopp.diagnose": "robot/path",
     "cvxtopp.dynamics": "dynamics",

@@ -122,7 +122,7 @@ def check(chain: Chain, *, smooth_greedy: bool = False) -> None:
     assert socp.duration <= ra.duration * (1 + tol.SOCP_LE_RA_REL)
     never_silently_absurd(socp, ra)
 
-    traj = socp.trajectory(dt=socp.duration / 300)
+    traj = socp.trajectory().sample(socp.duration / 300)
     assert (np.diff(traj.t) > 0).all()
     assert traj.t[0] == 0.0
     assert traj.t[-1] == pytest.approx(socp.duration, rel=tol.FINAL_TIME_REL)

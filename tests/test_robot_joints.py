@@ -150,7 +150,7 @@ def test_api_solves_a_robot_with_continuous_joints_certified(tmp_path: Path) -> 
     path = ct.JointPath.random_waypoints(robot.dof, seed=3)
     result = ct.solve(ct.Problem(robot, path, 30))
     assert result.status == "optimal" and result.feasibility == "certified", result.notes
-    traj = result.trajectory(dt=0.01)
+    traj = result.trajectory().sample(0.01)
     # the sampled torques are pinocchio's on the model as given, plus friction
     k = traj.q.shape[0] // 2
     data = robot.source_model.createData()

@@ -35,6 +35,12 @@ RA_PASS_RISE_REL = 1e-4
 DEGENERATE_SCALING_REL = 1e-6
 #: trajectory: final sample time vs Result.duration (same sum, different order of additions), relative.
 FINAL_TIME_REL = 1e-12
+#: trajectory: the continuous object at the sample times vs its samples and vs the sampled time law (same
+#: arithmetic, rounding only), relative.
+TRAJECTORY_VS_SAMPLES = 1e-12
+#: trajectory: central differences of q(t), q̇(t) (step 1e-4 of the interval's duration, inside intervals) vs
+#: q̇, q̈, relative to the largest |q̇|, |q̈|: truncation h²|q⃛|/6 plus rounding ε|q|/h, measured 2e-10 to 6e-10.
+TRAJECTORY_FD_REL = 1e-8
 #: socp durations of equivalent problems (s in other units) at Clarabel's default tolerances: measured spread
 #: 4e-6 relative at N=60 on a two-link path (the SOCP optimum itself is only that accurate).
 SOCP_ACCURACY_REL = 2e-5

@@ -1,7 +1,7 @@
 """cvxtopp: smooth time-optimal path parameterisation for robots, as convex programs in CVXPY + Clarabel.
 
 Data flows one way: Robot + JointPath → Problem (coefficients once) → formulation → Result
-→ [smoother → Result] → Trajectory → metrics → report.
+→ [smoother → Result] → Trajectory (continuous, evaluable at any t) → Samples → metrics → report.
 """
 
 from __future__ import annotations
@@ -15,6 +15,8 @@ from .path import JointPath
 from .problem import Problem
 from .result import Profile, Result, Timings
 from .robot import Robot
+from .ros import RosTrajectory
+from .samples import Samples
 from .smoothing import available_smoothers, smooth
 from .trajectory import Trajectory
 
@@ -33,6 +35,8 @@ __all__ = [
     "Profile",
     "Result",
     "Robot",
+    "RosTrajectory",
+    "Samples",
     "SolverError",
     "Timings",
     "Trajectory",

@@ -245,7 +245,13 @@ def make_parser() -> argparse.ArgumentParser:
         help="a solver setting: socp_backend, socp_split, direct, or solver_options.NAME for the solver",
     )
     solve.add_argument("--json", action="store_true", help="print one JSON object")
-    solve.add_argument("--trajectory-csv", default=None, help="write the time samples to FILE")
+    solve.add_argument("--trajectory-csv", default=None, metavar="FILE", help="write the time samples to FILE (CSV)")
+    solve.add_argument(
+        "--trajectory-json",
+        default=None,
+        metavar="FILE",
+        help="write the time samples to FILE as a ROS trajectory_msgs/JointTrajectory (JSON)",
+    )
     solve.add_argument("--dt", type=float, default=1e-3, help="trajectory sampling period [s]")
     solve.add_argument("--accept-inaccurate", action="store_true", help="exit 0 on an inaccurate solver status")
 
@@ -314,16 +320,18 @@ def _solve_command(args: argparse.Namespace) -> int:
             from .smoothing import smooth
 
             result = smooth(result, method=args.smooth)
-    traj = result.trajectory(dt=args.dt)
+    samples = result.trajectory().sample(args.dt)
     solved = result.problem  # the grid of the returned profile (refined around the switches when certified)
     values = {
         "torque_jump": metrics.torque_jump(solved, result.profile),
-        "torque_rate": metrics.torque_rate(solved, traj),
+        "torque_rate": metrics.torque_rate(solved, samples),
         "grid_violation": metrics.grid_violation(solved, result.profile),
         "continuous_violation": metrics.result_continuous_violation(result),
     }
     if args.trajectory_csv:
-        traj.to_csv(args.trajectory_csv)
+        samples.to_csv(args.trajectory_csv)
+    if args.trajectory_json:
+        samples.to_ros_json(args.trajectory_json)
     if args.json:
         payload = {
             "method": result.method,

@@ -99,6 +99,8 @@ def on_sigterm_raise() -> object:
 FLAG_OF = {
     "max_jump": ("--max-jump", False),
     "dt": ("--dt", False),
+    "trajectory_csv": ("--trajectory-csv", False),
+    "trajectory_json": ("--trajectory-json", False),
     "grid": ("--grid", False),
     "scheme": ("--scheme", False),
     "sd_start": ("--sd-start", False),

@@ -27,7 +27,7 @@ from .feasibility import dense_check
 if TYPE_CHECKING:
     from .problem import Problem
     from .result import Profile, Result
-    from .trajectory import Trajectory
+    from .samples import Samples
 
 __all__ = [
     "Metrics",
@@ -51,13 +51,13 @@ def torque_jump(problem: Problem, profile: Profile) -> float:
     return float(jump.max(initial=0.0))
 
 
-def torque_rate(problem: Problem, trajectory: Trajectory) -> float:
+def torque_rate(problem: Problem, samples: Samples) -> float:
     """max |Δτ_j|/Δt / τmax_j over consecutive samples [1/s]."""
-    dt = np.diff(trajectory.t)
+    dt = np.diff(samples.t)
     keep = dt > 1e-12
     if not keep.any():
         return 0.0
-    rate = np.abs(np.diff(trajectory.tau, axis=0))[keep] / dt[keep, None] / problem.robot.torque_scale
+    rate = np.abs(np.diff(samples.tau, axis=0))[keep] / dt[keep, None] / problem.robot.torque_scale
     return float(rate.max(initial=0.0))
 
 
@@ -127,11 +127,11 @@ class Metrics:
 
 def evaluate(result: Result, dt: float = 1e-3) -> Metrics:
     """Compute every metric for ``result``; the trajectory is sampled every ``dt`` seconds."""
-    traj = result.trajectory(dt=dt)
+    samples = result.trajectory().sample(dt)
     return Metrics(
         duration=result.duration,
         torque_jump=torque_jump(result.problem, result.profile),
-        torque_rate=torque_rate(result.problem, traj),
+        torque_rate=torque_rate(result.problem, samples),
         grid_violation=grid_violation(result.problem, result.profile),
         continuous_violation=result_continuous_violation(result),
     )

@@ -256,8 +256,9 @@ class Result:
         }
         return replace(self, profile=profile, **{**unchecked, **changes})  # type: ignore[arg-type]  # fields by name
 
-    def trajectory(self, dt: float = 1e-3) -> Trajectory:
-        """Time samples of the time law, with τ re-evaluated by pinocchio RNEA (see :mod:`cvxtopp.trajectory`)."""
-        from .trajectory import sample
+    def trajectory(self) -> Trajectory:
+        """The continuous trajectory of the time law: q, q̇, q̈ and τ (pinocchio RNEA + friction) at any t,
+        and :meth:`~cvxtopp.trajectory.Trajectory.sample` for time samples (see :mod:`cvxtopp.trajectory`)."""
+        from .trajectory import Trajectory
 
-        return sample(self.problem, self.profile, dt=dt)
+        return Trajectory(self.problem.robot, self.problem.path, self.profile)

@@ -374,6 +374,11 @@ class Robot:
         return int(self.model.nv)
 
     @property
+    def joint_names(self) -> tuple[str, ...]:
+        """The model's joint names in coordinate order (every joint has one coordinate), shape (n,)."""
+        return tuple(str(name) for name in list(self.model.names)[1:])
+
+    @property
     def torque_scale(self) -> np.ndarray:
         """τmax_j used to normalise metrics: max(|τ_lower|, |τ_upper|), shape (n,) [N·m]."""
         return np.maximum(np.abs(self.torque_lower), np.abs(self.torque_upper))

@@ -17,7 +17,7 @@ from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import TypedDict
 
-from ..trajectory import atomic_write_text
+from ..files import atomic_write_text
 from .scenario import Scenario, Suite
 from .suites import builtin_suites
 

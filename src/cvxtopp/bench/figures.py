@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..dynamics import path_coefficients
-from ..trajectory import atomic_write
+from ..files import atomic_write
 
 if TYPE_CHECKING:
     from ..problem import Problem
@@ -204,9 +204,9 @@ def plot_torques(
     """Seed Fig. 12: joint torques τ_j(t) [N·m] of each labelled profile, with the torque limits.
 
     τ is re-evaluated by pinocchio RNEA (plus friction) on samples every ``dt`` seconds
-    (:func:`cvxtopp.trajectory.sample`), independently of the formulations' linear model.
+    (:meth:`cvxtopp.Trajectory.sample`), independently of the formulations' linear model.
     """
-    from ..trajectory import sample
+    from ..trajectory import Trajectory
 
     plt = pyplot()
     n = problem.robot.dof
@@ -217,7 +217,7 @@ def plot_torques(
     )
     axes = np.atleast_1d(axes).ravel()
     for label, prof in curves.items():
-        traj = sample(problem, prof, dt=dt)
+        traj = Trajectory(problem.robot, problem.path, prof).sample(dt)
         for j in range(n):
             axes[j].plot(traj.t, traj.tau[:, j], label=label, **_style(label))
     for j in range(n):

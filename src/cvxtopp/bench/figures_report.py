@@ -162,13 +162,13 @@ def optimum_sdd_figure(problem: Problem, saved: SavedProfiles, path: Path, title
 
 def optimum_torques_figure(problem: Problem, saved: SavedProfiles, path: Path, title: str, dt: float) -> Path | None:
     """Seed Fig. 8: joint torques τ_j(t) of the toppra-lp optimum (RNEA on samples every ``dt`` s) and limits."""
-    from ..trajectory import sample
+    from ..trajectory import Trajectory
 
     ra = saved.profile("toppra-lp|none|CLARABEL")
     if ra is None:
         return None
     plt = pyplot()
-    traj = sample(problem, ra, dt=dt)
+    traj = Trajectory(problem.robot, problem.path, ra).sample(dt)
     robot = problem.robot
     n = robot.dof
     fig, axes = plt.subplots(n, 1, figsize=(8, 1.9 + 1.6 * n), sharex=True, squeeze=False)

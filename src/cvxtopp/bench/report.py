@@ -24,9 +24,9 @@ from pathlib import Path
 
 import pandas as pd
 
+from ..files import atomic_write_text
 from ..formulations.feasible_sets import maximum_velocity_curve
 from ..problem import Problem
-from ..trajectory import atomic_write_text
 from . import figures_report as fr
 from .environment import RUN_INFO, RunInfo, environment, known_scenarios, read_run_info, write_run_info
 from .findings import feasibility_findings, findings

@@ -24,8 +24,8 @@ import numpy as np
 import pandas as pd
 
 from ..errors import InvalidInputError
+from ..files import atomic_write
 from ..result import Profile
-from ..trajectory import atomic_write
 
 if TYPE_CHECKING:
     from .scenario import Scenario

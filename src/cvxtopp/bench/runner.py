@@ -230,7 +230,7 @@ def _publish(out: Path, staging: Path) -> None:
     """A finished run: move its profiles from ``staging/profiles`` to ``out/profiles`` (each file by a rename),
     then replace ``out/results.csv`` by ``out/results.csv.partial`` atomically (through a symbolic link), and
     remove both partial items."""
-    from ..trajectory import atomic_write
+    from ..files import atomic_write
 
     staged = staging / PROFILE_DIR
     if staged.is_dir():

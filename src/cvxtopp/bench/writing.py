@@ -22,7 +22,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from ..errors import InvalidInputError, OutputError
-from ..trajectory import atomic_write
+from ..files import atomic_write
 
 log = logging.getLogger(__name__)
 
@@ -135,7 +135,7 @@ def staged_folder(out: Path) -> Iterator[Path]:
     """A temporary folder inside ``out`` whose files replace those of ``out`` when the block ends without error.
 
     Each file is moved to the same place relative to ``out`` by one rename, the README last; through a
-    symbolic link, or onto a special file, it is copied instead (:func:`~cvxtopp.trajectory.atomic_write`).
+    symbolic link, or onto a special file, it is copied instead (:func:`~cvxtopp.files.atomic_write`).
     On an error nothing is moved. The temporary folder is removed in both cases.
 
     Parameters
