@@ -140,14 +140,15 @@ def readme_section(heading: str) -> str:
 
 def test_readme_using_the_result_runs_verbatim(tmp_path: Path, monkeypatch, capsys) -> None:
     blocks = re.findall(r"```python\n(.*?)```", readme_section("Using the result"), flags=re.S)
-    assert blocks, "the section has no python example"
+    assert len(blocks) == 2, "the section has the trajectory example and the paths example"
+    trajectory_block, paths_block = blocks
     monkeypatch.chdir(tmp_path)
-    for block in blocks:
-        if "toppra" in block:
-            pytest.importorskip("toppra")
-        exec(compile(block, "README.md", "exec"), {})
-    out = capsys.readouterr().out
-    assert "('joint1', 'joint2')" in out
+    exec(compile(trajectory_block, "README.md", "exec"), {})
+    assert "('joint1', 'joint2')" in capsys.readouterr().out
     message = ct.RosTrajectory.from_json(tmp_path / "traj.json")
     table = np.loadtxt(tmp_path / "traj.csv", delimiter=",", skiprows=1)
     np.testing.assert_allclose(message.t, table[:, 0], rtol=0, atol=1e-9)
+    pytest.importorskip("toppra")  # the paths example wraps a toppra spline
+    exec(compile(paths_block, "README.md", "exec"), {})
+    out = capsys.readouterr().out
+    assert "arc: T = " in out and "spline: T = " in out and out.count("certified") == 2

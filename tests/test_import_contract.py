@@ -25,6 +25,7 @@ PLACE = {
     "cvxtopp.joints": "robot/path",
     "cvxtopp.rnea": "robot/path",
     "cvxtopp.path": "robot/path",
+    "cvxtopp.path_sources": "robot/path",
     "cvxtopp.ros": "robot/path",
     "cvxtopp.samples": "robot/path",
     "cvxtopp.trajectory": "robot/path",

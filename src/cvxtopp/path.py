@@ -1,13 +1,15 @@
 """Geometric joint paths q(s) with exact first and second derivatives.
 
 A :class:`JointPath` maps a path coordinate s ∈ [s_start, s_end] to joint positions q(s) [rad], with
-q′(s) = dq/ds and q″(s) = d²q/ds² evaluated analytically (never by finite differences).
+q′(s) = dq/ds and q″(s) = d²q/ds² evaluated analytically (never by finite differences). Paths come from
+waypoints (cubic splines), the seed's circle, random waypoints, three callables (:meth:`JointPath.from_callable`)
+or any toppra geometric path (:meth:`JointPath.from_toppra`; :mod:`cvxtopp.path_sources`).
 """
 
 from __future__ import annotations
 
 import numbers
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
@@ -17,6 +19,7 @@ from scipy.interpolate import CubicSpline
 
 from .compiled import jit
 from .errors import InvalidInputError, integer, real, real_array
+from .path_sources import PathFunction, checked_breakpoints, checked_evaluator, path_range, toppra_source
 
 __all__ = ["JointPath", "PATH_SPECS"]
 
@@ -155,6 +158,66 @@ class JointPath:
                 "the spline through the waypoints overflows (s spans too many orders of magnitude); rescale s",
             )
         return cls(SplineEvaluator(spline), float(s[0]), float(s[-1]), q.shape[1], name, breakpoints=s[1:-1].copy())
+
+    @classmethod
+    def from_callable(
+        cls,
+        q: PathFunction,
+        dq: PathFunction,
+        ddq: PathFunction,
+        s_range: tuple[float, float],
+        name: str = "callable",
+        breakpoints: Sequence[float] | np.ndarray = (),
+    ) -> JointPath:
+        """A path given by three vectorised callables: q(s), q′(s) = dq/ds and q″(s) = d²q/ds².
+
+        Parameters
+        ----------
+        q, dq, ddq : callable
+            Each maps s of shape (P,) [path units] to an array of shape (P, n): q [rad], q′ [rad per path unit],
+            q″ [rad per path unit²]. They must be exact derivatives of each other (the dynamics use q′ and q″ as
+            given; nothing is differentiated numerically).
+        s_range : (float, float)
+            (s_start, s_end), finite, s_end > s_start.
+        name : str
+            Label for reports.
+        breakpoints : sequence of float, shape (B,)
+            Where q″ has kinks (knots of a piecewise polynomial), for the continuous-time check.
+
+        Every evaluation is checked: a wrong shape or a NaN/inf raises :class:`InvalidInputError` naming ``q``,
+        ``dq`` or ``ddq`` and the s; all three are tried at s_start, the middle and s_end here.
+        """
+        if not isinstance(name, str):
+            raise InvalidInputError("name", name, f"must be a string, not {type(name).__name__}")
+        s_start, s_end = path_range(s_range, "s_range")
+        evaluate = checked_evaluator((q, dq, ddq), s_start, s_end, "{label}(s)")
+        knots = checked_breakpoints(breakpoints, s_start, s_end)
+        return cls(evaluate, s_start, s_end, evaluate.dof, name, breakpoints=knots)
+
+    @classmethod
+    def from_toppra(
+        cls, path: object, name: str = "toppra", breakpoints: Sequence[float] | np.ndarray = ()
+    ) -> JointPath:
+        """A path that evaluates any object with toppra's path protocol, unchanged (e.g. ``SplineInterpolator``).
+
+        Parameters
+        ----------
+        path : object
+            Callable as ``path(s, order)`` (order 0, 1, 2; s of shape (P,) → shape (P, n), or (P,) for one
+            joint), with ``path_interval`` = (s_start, s_end); its ``dof`` is checked when it has one.
+        name : str
+            Label for reports.
+        breakpoints : sequence of float, shape (B,)
+            Kinks of q″ besides the interior positions of ``path.waypoints``, which are taken when the object
+            has toppra's (positions, values) pair there (a ``SplineInterpolator``'s knots).
+
+        Outputs are checked as in :meth:`from_callable` (errors name ``q``, ``dq`` or ``ddq``, the call and s).
+        """
+        if not isinstance(name, str):
+            raise InvalidInputError("name", name, f"must be a string, not {type(name).__name__}")
+        source = toppra_source(path)
+        knots = np.union1d(source.breakpoints, checked_breakpoints(breakpoints, source.s_start, source.s_end))
+        return cls(source.evaluate, source.s_start, source.s_end, source.dof, name, breakpoints=knots)
 
     @classmethod
     def from_csv(cls, path: str | Path, dof: int | None = None) -> JointPath:
