@@ -128,3 +128,27 @@ def test_readme_command_line_example_runs_verbatim_from_any_folder(tmp_path: Pat
     assert done.stdout.count(": optimal") == 2 and "improved-bezier on arm6/my_path" in done.stdout
     header = (tmp_path / "my_traj.csv").read_text().splitlines()[0]
     assert header.startswith("t,s,")
+
+
+def readme_section(heading: str) -> str:
+    """The README's text under ``## heading``, up to the next ``## `` heading."""
+    text = (ROOT / "README.md").read_text()
+    match = re.search(rf"^## {re.escape(heading)}[ \t]*\n(.*?)(?=^## |\Z)", text, flags=re.M | re.S)
+    assert match, f"README has no section {heading!r}"
+    return match.group(1)
+
+
+def test_readme_using_the_result_runs_verbatim(tmp_path: Path, monkeypatch, capsys) -> None:
+    blocks = re.findall(r"```python\n(.*?)```", readme_section("Using the result"), flags=re.S)
+    assert len(blocks) == 2, "the section has the trajectory example and the paths example"
+    trajectory_block, paths_block = blocks
+    monkeypatch.chdir(tmp_path)
+    exec(compile(trajectory_block, "README.md", "exec"), {})
+    assert "('joint1', 'joint2')" in capsys.readouterr().out
+    message = ct.RosTrajectory.from_json(tmp_path / "traj.json")
+    table = np.loadtxt(tmp_path / "traj.csv", delimiter=",", skiprows=1)
+    np.testing.assert_allclose(message.t, table[:, 0], rtol=0, atol=1e-9)
+    pytest.importorskip("toppra")  # the paths example wraps a toppra spline
+    exec(compile(paths_block, "README.md", "exec"), {})
+    out = capsys.readouterr().out
+    assert "arc: T = " in out and "spline: T = " in out and out.count("certified") == 2
