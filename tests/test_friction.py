@@ -273,15 +273,16 @@ def test_robot_from_urdf_reads_friction_tags() -> None:
     np.testing.assert_array_equal(override.viscous, [1.0, 2.0])
 
 
-def test_heavy_viscous_friction_first_tangents_are_lowered(two_link, circle, two_link_cases) -> None:
-    """K_v = (10, 5): the tangents at the Coulomb-only optimum leave no admissible profile; both methods lower
-    the linearisation point and still return a feasible, converged profile (SOCP ≤ RA)."""
+def test_heavy_viscous_friction_first_tangents_start_below_the_cap(two_link, circle, two_link_cases) -> None:
+    """K_v = (10, 5): the tangents at the Coulomb-only optimum would leave no admissible profile; both methods
+    start below :func:`~cvxtopp.formulations.ccp.viscous_cap`, so no lowering is needed, and return a feasible,
+    converged profile (SOCP ≤ RA)."""
     problem = ct.Problem(
         two_link.with_limits(coulomb=FC, viscous=(10.0, 5.0)), circle, N_TWO_LINK, scheme="collocation"
     )
     results = {m: solve(problem, m) for m in METHODS}
     for method, result in results.items():
-        assert result.friction_lowered >= 1, (method, result.notes)
+        assert result.friction_lowered == 0, (method, result.notes)
         assert result.friction_stop in ("converged", "rose"), (method, result.notes)
         assert recheck_torques(problem, result.s, result.sd) <= tol.FRICTION_RECHECK_REL
     assert results["socp"].duration <= results["toppra-lp"].duration * (1 + tol.SOCP_LE_RA_REL)
@@ -290,8 +291,11 @@ def test_heavy_viscous_friction_first_tangents_are_lowered(two_link, circle, two
 
 
 def test_socp_friction_iterations_count_every_solve(monkeypatch, two_link, circle) -> None:
-    """Result.iterations and solve_s add up every solve, the failed first tangents (÷4 retries) included."""
-    from cvxtopp.formulations import base, socp_direct
+    """Result.iterations and solve_s add up every solve, the failed first tangents (÷4 retries) included (the
+    first point uncapped here, so that it fails)."""
+    from cvxtopp.formulations import base, socp, socp_direct
+
+    monkeypatch.setattr(socp, "viscous_cap", lambda rows, N: np.full(N + 1, np.inf))
 
     outcomes = []
     for cls in (base.CvxpySolve, socp_direct.DirectClarabelSocp):
@@ -349,3 +353,17 @@ def test_socp_keeps_the_best_iterate_when_a_later_solve_fails(two_link, circle, 
     assert result.friction_stop == "failed"
     assert result.duration == pytest.approx(min(result.history), rel=1e-12)
     assert recheck_torques(problem, result.s, result.sd) <= tol.FRICTION_RECHECK_REL
+
+
+def test_viscous_friction_far_beyond_the_torque_band_is_slow_not_infeasible(two_link, circle) -> None:
+    """Any viscous friction is feasible (move slowly enough): with K_v = 1e3 and 1e6 N·m·s/rad the motion takes
+    about K_v times as long, it is not reported infeasible. The first tangent point is capped where the viscous
+    term alone fills half the torque band (``viscous_cap``), and the rows' scale includes that bound."""
+    durations = {}
+    for kv in (1e2, 1e3, 1e6):
+        problem = ct.Problem(two_link.with_limits(viscous=(kv, kv)), circle, N_TWO_LINK)
+        result = ct.solve(problem, "toppra-lp", "exact")
+        assert result.feasibility == "certified", result.notes
+        durations[kv] = result.duration
+    assert durations[1e3] / durations[1e2] == pytest.approx(10.0, rel=0.02)
+    assert durations[1e6] / durations[1e3] == pytest.approx(1e3, rel=0.02)

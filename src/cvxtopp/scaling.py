@@ -12,9 +12,10 @@ Clarabel then ends "AlmostSolved" or "InsufficientProgress", or returns "Solved"
 (docs/performance-notes.md has the measurement).
 
 The reference b_ref is the median, over the constraint points, of the a = 0 maximum velocity curve of the
-rows (min over rows of hi/G for G > 0 and lo/G for G < 0, and the joint velocity bounds; the √ terms and the
-global ṡ cap are left out). λ = √b_ref makes b̃ ≈ 1 there; when no row bounds b (b_ref undefined) λ falls
-back to 1/max_k‖q′(s_k)‖∞, which makes ṡ̃ a joint speed.
+rows (min over rows of hi/G for G > 0 and lo/G for G < 0, of (hi/H)² for H > 0 and (lo/H)² for H < 0, the
+bounds the viscous term K_v q′√b alone sets, and the joint velocity bounds; the global ṡ cap is left out).
+λ = √b_ref makes b̃ ≈ 1 there; when no row bounds b (b_ref undefined) λ falls back to 1/max_k‖q′(s_k)‖∞,
+which makes ṡ̃ a joint speed.
 
 :func:`solve_normalised` is what :func:`cvxtopp.solve` calls. It solves the problem as given when b_ref is
 already within :data:`RESCALE_BAND` (so the usual problems — the seed circle, the shipped arm — are solved
@@ -61,14 +62,19 @@ def path_speed_scale(problem: Problem) -> float:
 def reference_b(problem: Problem) -> float:
     """Median over the constraint points of the a = 0 maximum velocity curve [(path units/s)²]; nan if unbounded.
 
-    Rows lo ≤ G·b ≤ hi (√ terms left out) bound b by hi/G (G > 0) and lo/G (G < 0); the joint velocity limits
-    bound it by (v_j/|q′_j|)². Points where standing still is inadmissible give no bound and are skipped.
+    Rows lo ≤ G·b + H·√b ≤ hi bound b by hi/G (G > 0) and lo/G (G < 0), and their viscous terms alone by
+    (hi/H)² (H > 0) and (lo/H)² (H < 0), which is what bounds b where the viscous friction is large; the joint
+    velocity limits bound it by (v_j/|q′_j|)². Points where standing still is inadmissible give no bound and are
+    skipped.
     """
     rows = problem.rows
-    G = rows.G
+    G, H = rows.G, rows.H
     with np.errstate(divide="ignore", invalid="ignore"):
         bound = np.where(G > 0, rows.hi / np.where(G > 0, G, 1.0), np.inf)
         bound = np.minimum(bound, np.where(G < 0, rows.lo / np.where(G < 0, G, 1.0), np.inf))
+        root = np.where(H > 0, rows.hi / np.where(H > 0, H, 1.0), np.inf)
+        root = np.minimum(root, np.where(H < 0, rows.lo / np.where(H < 0, H, 1.0), np.inf))
+        bound = np.minimum(bound, np.where(root > 0, root**2, root))  # a negative root: standing still fails
     mvc = bound.min(axis=1, initial=np.inf)
     vel = problem.robot.velocity_limits
     if np.isfinite(vel).any():

@@ -13,7 +13,8 @@ Optim. Eng. 2016). :func:`convex_concave` runs the iterates and stops when
 
 and returns the shortest feasible iterate. When the first linearisation point admits no profile (heavy
 friction: the tangent exceeds √ by √b̄/2 at b = 0), the point is lowered, b̄ ← b̄/``shrink``, at most
-``lowerings`` times.
+``lowerings`` times. The callers start from a point no higher than :func:`viscous_cap`, where the tangent leaves
+standing still admissible however large the friction.
 """
 
 from __future__ import annotations
@@ -21,17 +22,50 @@ from __future__ import annotations
 import logging
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Generic, TypeVar
+from typing import TYPE_CHECKING, Generic, TypeVar
 
 import numpy as np
 
 from ..errors import InfeasibleError, SolverError
 
+if TYPE_CHECKING:
+    from ..problem import ConstraintRows
+
 log = logging.getLogger(__name__)
 
-__all__ = ["Iterate", "CcpOutcome", "convex_concave"]
+__all__ = ["Iterate", "CcpOutcome", "convex_concave", "viscous_cap"]
 
 T = TypeVar("T")
+
+
+def viscous_cap(rows: ConstraintRows, N: int) -> np.ndarray:
+    """The largest first linearisation point at which the tangent rows still admit standing still, per node.
+
+    At rest (a = 0, b̂ → 0) the tangent of √ at c puts H·√c/2 into a row; with c ≤ (hi/H)² (H > 0) or
+    c ≤ (lo/H)² (H < 0) that is at most half the row's room hi (or lo), which the rest of the row needs when
+    the viscous friction dominates. Each interval's cap applies to both of its nodes.
+
+    Parameters
+    ----------
+    rows : ConstraintRows
+        The problem's rows, shape (N, r).
+    N : int
+        Number of intervals.
+
+    Returns
+    -------
+    ndarray, shape (N+1,)
+        The cap on b̄ at the grid nodes [(path units/s)²]; inf where no viscous row is admissible at rest.
+    """
+    H = rows.H
+    with np.errstate(divide="ignore", invalid="ignore"):
+        root = np.where((H > 0) & (rows.hi > 0), rows.hi / np.where(H > 0, H, 1.0), np.inf)
+        root = np.minimum(root, np.where((H < 0) & (rows.lo < 0), rows.lo / np.where(H < 0, H, 1.0), np.inf))
+    per_interval = (root**2).min(axis=1, initial=np.inf)
+    cap = np.full(N + 1, np.inf)
+    cap[:-1] = per_interval
+    cap[1:] = np.minimum(cap[1:], per_interval)
+    return cap
 
 
 @dataclass(frozen=True)

@@ -32,7 +32,7 @@ from ..errors import InfeasibleError, SolverError
 from ..problem import Problem
 from ..result import Profile, Result, Timings
 from .base import SolveOutcome, check_outcome, conic_solvers, resolve_solver
-from .ccp import Iterate, convex_concave
+from .ccp import Iterate, convex_concave, viscous_cap
 from .options import SocpOptions, SolverSettings
 from .polish import polish
 from .registry import Capabilities, MethodSpec, register
@@ -161,7 +161,9 @@ class SocpModel:
             last = out
             return Iterate(b, Profile.from_b(problem.s, b).duration, b)
 
-        ccp = convex_concave(b_bar, step, tol=ccp_tol, max_iter=ccp_max_iter)
+        ccp = convex_concave(
+            np.minimum(b_bar, viscous_cap(problem.rows, problem.N)), step, tol=ccp_tol, max_iter=ccp_max_iter
+        )
         self.ccp_stop, self.ccp_lowered = ccp.stop, ccp.lowered
         assert ccp.best is not None  # every iterate of the SOCP meets the true rows
         inaccurate = inaccurate or ccp.stop == "failed"

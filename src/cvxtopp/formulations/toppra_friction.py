@@ -32,7 +32,8 @@ is set to a bound implied by the tangent row on b̂ ∈ [0, min(X_k, 64·c)] (�
 maximum is at an end point); beyond 64·c it can only cut states, never admit new ones, so feasibility
 never depends on it.
 
-The first pass linearises around the Coulomb-only greedy profile (the rows without H). If that first
+The first pass linearises around the Coulomb-only greedy profile (the rows without H), capped by
+:func:`~cvxtopp.formulations.ccp.viscous_cap` (where heavy viscous friction allows only slow motion). If that first
 linearised problem has an empty controllable set, the linearisation point is lowered (b̄ ← b̄/4, at most
 four times) before giving up.
 """
@@ -47,7 +48,7 @@ import numpy as np
 from ..errors import InfeasibleError
 from ..problem import Problem
 from ..result import Profile, Result, Timings
-from .ccp import Iterate, convex_concave
+from .ccp import Iterate, convex_concave, viscous_cap
 from .options import CHORD_RATIOS, SolverSettings, ToppraOptions
 from .toppra_passes import Passes
 from .toppra_stages import METHOD, StageData, StageSolver, make_stage_solver
@@ -240,7 +241,8 @@ def solve_toppra_friction(
         return Iterate((profile, K, stage, data), profile.duration, profile.b, violation <= FEASIBILITY_TOL)
 
     try:
-        ccp = convex_concave(start.b, step, tol=ccp_tol, max_iter=ccp_max_iter, what="friction pass")
+        first = np.minimum(start.b, viscous_cap(problem.rows, problem.N))
+        ccp = convex_concave(first, step, tol=ccp_tol, max_iter=ccp_max_iter, what="friction pass")
     except InfeasibleError as exc:
         raise InfeasibleError(
             f"{METHOD} (viscous friction): the controllable set of the linearised problem became "
