@@ -281,7 +281,7 @@ def test_a_grid_that_cannot_fit_in_memory_is_refused_before_allocating() -> None
     """--grid 10⁹ (issue 16): one error with the estimate and the limit, at once, instead of swapping for minutes."""
     import time
 
-    from cvxtopp.problem import available_memory, memory_estimate
+    from cvxtopp.memory import available_memory, memory_estimate
 
     t0 = time.perf_counter()
     with pytest.raises(ct.InvalidInputError) as info:

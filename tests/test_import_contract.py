@@ -31,6 +31,8 @@ PLACE = {
     "cvxtopp.result": "dynamics",
     "cvxtopp.metrics": "dynamics",
     "cvxtopp.problem": "problem",
+    "cvxtopp.rows": "problem",
+    "cvxtopp.memory": "problem",
     "cvxtopp.scaling": "problem",
     "cvxtopp.certify": "problem",
     "cvxtopp.wellposed": "problem",
@@ -176,7 +178,7 @@ def test_the_contract_catches_an_upward_import_and_a_cycle(deps) -> None:
     doctored = {**deps, "cvxtopp.problem": deps["cvxtopp.problem"] | found}
     assert upward(doctored) == ["cvxtopp.problem (problem) imports cvxtopp.formulations.socp (formulations)"]
     looped = {**deps, "cvxtopp.dynamics": deps["cvxtopp.dynamics"] | {"cvxtopp.problem"}}
-    assert ["cvxtopp.dynamics", "cvxtopp.problem"] in cycles(looped)
+    assert any({"cvxtopp.dynamics", "cvxtopp.problem"} <= set(cycle) for cycle in cycles(looped))
     lazy = "def f():\n    from ..bench import runner\n"
     assert imports("cvxtopp.smoothing.bezier", lazy, set(deps), False) == {"cvxtopp.bench.runner"}
     typed = "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from .api import solve\n"

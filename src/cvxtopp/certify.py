@@ -8,7 +8,7 @@ Hettich & Kortanek, "Semi-infinite programming", SIAM Review 1993, §7 on exchan
 :func:`certified_solve` solves the problem (``interpolation``: rows at both ends of each interval), runs the
 independent dense check (:func:`cvxtopp.feasibility.dense_check`, RNEA), adds rows at the worst point of every
 (interval, channel) whose excess is above :data:`ADD_LIMIT` and spread over it (:func:`exchange_points`,
-:class:`cvxtopp.problem.InteriorPoints`), and solves again, until the check finds no excess above
+:class:`cvxtopp.rows.InteriorPoints`), and solves again, until the check finds no excess above
 :data:`~cvxtopp.feasibility.CONTINUOUS_LIMIT` or :data:`MAX_ROUNDS` rounds have run. After the first solve the
 grid is refined around the switches of s̈ (:func:`refined_grid`). On one grid each round's problem contains
 the previous one's rows, so an optimiser's duration never falls from round to round.

@@ -9,17 +9,8 @@ b_{k+1} = b_k + 2 a_k Δ_k. Constraint point k (k = 0…N−1) carries the pair 
   (Pham & Pham 2018, §VI "first-order interpolation"): the rows at s_{k+1} are written on (a_k, b_k) with
   b(s_{k+1}) = b_k + 2Δ_k a_k, so point k carries 2r rows.
 
-Every limit is a normalised row  lo ≤ F·a + G·b̂ + H·√(b̂ + E·a) ≤ hi  (one row per joint and limit kind;
-E = 2(θ − w1)Δ_k moves the √ argument to the row's own point s_k + θΔ_k, and is 0 for the scheme's own point):
-
-* torque:  (τ_lower − g − τ_c) ≤ m·a + c·b̂ + K_v q′·√b̂ ≤ (τ_upper − g − τ_c), divided by τmax_j;
-* acceleration: −α_j ≤ q′_j·a + q″_j·b̂ ≤ α_j, divided by α_j (rows only for finite α_j).
-
-Joint velocity limits |q′_j|√b ≤ v_j become the upper bound ``b_upper`` at the grid points.
-
-``interior`` adds rows at points s_k + θΔ_k inside the intervals (:class:`InteriorPoints`, the exchange
-rounds of :mod:`cvxtopp.certify`): torque and acceleration rows as above, and velocity rows
-q′_j(s)²·b(s)/v_j² ≤ 1, all on the pair (a_k, b̂_k) of their interval.
+The rows themselves (torque, acceleration, the interior rows of the certificate) are built by
+:mod:`cvxtopp.rows`. Joint velocity limits |q′_j|√b ≤ v_j become the upper bound ``b_upper`` at the grid points.
 
 Coulomb friction τ_c = f_c·sign(q′) (ṡ ≥ 0 makes sign(q̇) = sign(q′)). Convention ``"conservative"``
 (the default): where q′_j is zero at the point or changes sign on the point's interval, the limit must
@@ -32,7 +23,6 @@ from __future__ import annotations
 import copy
 import dataclasses
 import numbers
-import os
 import time
 from dataclasses import dataclass, field
 
@@ -40,8 +30,10 @@ import numpy as np
 
 from .dynamics import PathCoefficients, path_coefficients
 from .errors import InvalidInputError
+from .memory import check_memory
 from .path import JointPath
 from .robot import Robot
+from .rows import ConstraintRows, InteriorPoints, interior_rows, point_rows, stack_rows
 
 __all__ = ["Problem", "ConstraintRows", "InteriorPoints", "SCHEMES", "COULOMB_CONVENTIONS", "SD_CAP_JOINT_SPEED"]
 
@@ -49,147 +41,6 @@ SCHEMES = ("interpolation", "collocation", "midpoint")
 #: default scale-aware ṡ cap: the fastest joint of the path may move at most this fast [rad/s].
 SD_CAP_JOINT_SPEED = 1e3
 COULOMB_CONVENTIONS = ("conservative", "toppra")
-
-
-@dataclass(frozen=True, eq=False)
-class ConstraintRows:
-    """Normalised limit rows lo ≤ F·a + G·b̂ + H·√(b̂ + E·a) ≤ hi at the N constraint points.
-
-    Attributes
-    ----------
-    F, G, H, lo, hi : ndarray, shape (N, r)
-        Coefficients of a, b̂, √(b̂ + E·a) and the bounds, all divided by ``scale``.
-    E : ndarray, shape (N, r)
-        Coefficient of a inside the square root [path units]: the row's b(s) = b̂ + E·a at its own point
-        (0 for rows at the scheme's constraint point; empty (0, 0) means all zero).
-    scale : ndarray, shape (r,)
-        The limit each row was divided by (τmax_j or α_j).
-    kind : tuple of str, length r
-        ``"torque"`` or ``"acceleration"`` for each row; ``"interior"`` for the columns of interior points,
-        which hold rows of any channel (joint −1).
-    joint : ndarray of int, shape (r,)
-        Joint index of each row.
-    """
-
-    F: np.ndarray
-    G: np.ndarray
-    H: np.ndarray
-    lo: np.ndarray
-    hi: np.ndarray
-    scale: np.ndarray
-    kind: tuple[str, ...]
-    joint: np.ndarray
-    E: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
-
-    def __post_init__(self) -> None:
-        if self.E.shape != self.F.shape:
-            object.__setattr__(self, "E", np.zeros_like(self.F))
-
-    def sqrt_arg(self, a: np.ndarray, b_hat: np.ndarray, at: slice = slice(None)) -> np.ndarray:
-        """b(s) = b̂ + E·a at each row's point, clipped at 0, shape (M, r) for a, b̂ of shape (M,)."""
-        a = np.asarray(a)[:, None]
-        return np.maximum(np.asarray(b_hat)[:, None] + self.E[at] * a, 0.0)
-
-    @property
-    def has_sqrt(self) -> bool:
-        """True when any row carries a √b̂ (viscous friction) term."""
-        return bool(np.any(self.H != 0.0))
-
-    def value(self, a: np.ndarray, b_hat: np.ndarray, at: slice = slice(None)) -> np.ndarray:
-        """Row values F·a + G·b̂ + H·√(b̂ + E·a) at the constraint points ``at`` (all by default).
-
-        a, b̂ have one entry per selected point, shape (M,); the result has shape (M, r). b̂ < 0 counts as 0.
-        """
-        root = np.sqrt(self.sqrt_arg(a, b_hat, at)) if self.has_sqrt else 0.0
-        a = np.asarray(a)[:, None]
-        b_hat = np.maximum(np.asarray(b_hat), 0.0)[:, None]
-        return self.F[at] * a + self.G[at] * b_hat + self.H[at] * root
-
-    def violation(self, a: np.ndarray, b_hat: np.ndarray, at: slice = slice(None)) -> np.ndarray:
-        """Normalised violation max(v − hi, lo − v, 0) at the constraint points ``at``, shape (M, r)."""
-        v = self.value(a, b_hat, at)
-        return np.maximum(np.maximum(v - self.hi[at], self.lo[at] - v), 0.0)
-
-
-def _ints(values: object = ()) -> np.ndarray:
-    return np.asarray(values, dtype=int).reshape(-1)
-
-
-def _floats(values: object = ()) -> np.ndarray:
-    return np.asarray(values, dtype=float).reshape(-1)
-
-
-@dataclass(frozen=True, eq=False)
-class InteriorPoints:
-    """Points s_k + θ·Δ_k inside intervals where one limit channel gets a row of its own.
-
-    Attributes
-    ----------
-    stage : ndarray of int, shape (M,)
-        Interval index k of each point (0…N−1).
-    theta : ndarray, shape (M,)
-        Position in the interval, 0 ≤ θ ≤ 1.
-    channel : ndarray of int, shape (M,)
-        Index into :attr:`Problem.channels` (which limit, which joint).
-    """
-
-    stage: np.ndarray = field(default_factory=_ints)
-    theta: np.ndarray = field(default_factory=_floats)
-    channel: np.ndarray = field(default_factory=_ints)
-
-    def __post_init__(self) -> None:
-        stage, theta, channel = _ints(self.stage), _floats(self.theta), _ints(self.channel)
-        if not (stage.shape == theta.shape == channel.shape):
-            raise InvalidInputError("interior", (stage.shape, theta.shape, channel.shape), "need arrays of one length")
-        if theta.size and not (np.all(theta >= 0.0) and np.all(theta <= 1.0)):
-            raise InvalidInputError("interior.theta", float(theta[(theta < 0) | (theta > 1)][0]), "must lie in [0, 1]")
-        object.__setattr__(self, "stage", stage)
-        object.__setattr__(self, "theta", theta)
-        object.__setattr__(self, "channel", channel)
-
-    def __len__(self) -> int:
-        return int(self.stage.shape[0])
-
-    def merged(self, other: InteriorPoints) -> InteriorPoints:
-        """Both sets of points, each distinct (stage, θ, channel) once."""
-        key = np.unique(
-            np.column_stack(
-                [
-                    np.concatenate([self.stage, other.stage]),
-                    np.concatenate([self.theta, other.theta]),
-                    np.concatenate([self.channel, other.channel]),
-                ]
-            ),
-            axis=0,
-        )
-        return InteriorPoints(stage=key[:, 0].astype(int), theta=key[:, 1], channel=key[:, 2].astype(int))
-
-
-def _stack_rows(*blocks: ConstraintRows) -> ConstraintRows:
-    """The rows of several blocks side by side (same N)."""
-    return ConstraintRows(
-        **{name: np.hstack([getattr(b, name) for b in blocks]) for name in ("F", "G", "H", "lo", "hi", "E")},
-        scale=np.concatenate([b.scale for b in blocks]),
-        kind=tuple(k for b in blocks for k in b.kind),
-        joint=np.concatenate([b.joint for b in blocks]),
-    )
-
-
-def _trivial_rows(N: int, c: int) -> ConstraintRows:
-    """c columns of rows −1 ≤ 0 ≤ 1 (always met) at N points, kind ``"interior"``, to be filled where a point
-    needs them."""
-    zero = np.zeros((N, c))
-    return ConstraintRows(
-        F=zero.copy(),
-        G=zero.copy(),
-        H=zero.copy(),
-        lo=-np.ones((N, c)),
-        hi=np.ones((N, c)),
-        scale=np.ones(c),
-        kind=("interior",) * c,
-        joint=np.full(c, -1, dtype=int),
-        E=zero.copy(),
-    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -384,27 +235,6 @@ class Problem:
             )
         return s
 
-    def _coulomb_shift(
-        self, nodes: PathCoefficients, points: PathCoefficients, stage: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Per-point (upper, lower) friction shifts τ_c to subtract from the torque band, shape (P, n).
-
-        ``stage`` (P,) is the interval of each point; the conservative convention looks at its end nodes.
-        """
-        fc = self.robot.coulomb[None, :]
-        sign = np.sign(points.dq)
-        if self.coulomb_convention == "toppra":
-            shift = fc * sign
-            return shift, shift
-        # conservative: ambiguous where q' is zero or changes sign on the interval [s_k, s_{k+1}]
-        tiny = 1e-12 * max(1.0, float(np.abs(nodes.dq).max(initial=0.0)))
-        left, right = np.sign(nodes.dq[stage]), np.sign(nodes.dq[stage + 1])
-        ambiguous = (np.abs(points.dq) <= tiny) | (left != right) | (left != sign)
-        shift = fc * sign
-        upper = np.where(ambiguous, fc, shift)
-        lower = np.where(ambiguous, -fc, shift)
-        return upper, lower
-
     @property
     def channels(self) -> tuple[tuple[str, int], ...]:
         """The limit channels (kind, joint): torque of every joint, then finite acceleration and velocity limits."""
@@ -414,100 +244,16 @@ class Problem:
         out += [("velocity", int(j)) for j in np.flatnonzero(np.isfinite(robot.velocity_limits))]
         return tuple(out)
 
-    def _point_rows(
-        self, nodes: PathCoefficients, points: PathCoefficients, stage: np.ndarray, E: np.ndarray, velocity: bool
-    ) -> ConstraintRows:
-        """Rows of every channel at ``points`` (P of them, on intervals ``stage``), written on (a_k, b̂_k).
-
-        E (P,) places each point: its b(s) = b̂ + E·a, so F = F(s) + E·G(s). Velocity rows only when asked.
-        """
-        robot = self.robot
-        n, P = robot.dof, points.s.shape[0]
-        scale_t = robot.torque_scale
-        up_shift, lo_shift = self._coulomb_shift(nodes, points, stage)
-        F = [points.m / scale_t]
-        G = [points.c / scale_t]
-        H = [robot.viscous * points.dq / scale_t]
-        hi = [(robot.torque_upper - points.g - up_shift) / scale_t]
-        lo = [(robot.torque_lower - points.g - lo_shift) / scale_t]
-        kind = ["torque"] * n
-        joints = list(range(n))
-        scales = list(scale_t)
-        limits = [("acceleration", robot.acceleration_limits)] + ([("velocity", robot.velocity_limits)] * velocity)
-        for name, limit in limits:
-            finite = np.flatnonzero(np.isfinite(limit))
-            if not finite.size:
-                continue
-            bound = limit[finite]
-            if name == "acceleration":
-                F.append(points.dq[:, finite] / bound)
-                G.append(points.ddq[:, finite] / bound)
-            else:  # q′(s)²·b(s)/v² ≤ 1; ≥ −1 always holds
-                F.append(np.zeros((P, finite.size)))
-                G.append((points.dq[:, finite] / bound) ** 2)
-            H.append(np.zeros((P, finite.size)))
-            hi.append(np.ones((P, finite.size)))
-            lo.append(-np.ones((P, finite.size)))
-            kind += [name] * finite.size
-            joints += finite.tolist()
-            scales += bound.tolist()
-        Gs = np.hstack(G)
-        Es = np.repeat(E[:, None], Gs.shape[1], axis=1)
-        return ConstraintRows(
-            F=np.hstack(F) + Es * Gs,
-            G=Gs,
-            H=np.hstack(H),
-            lo=np.hstack(lo),
-            hi=np.hstack(hi),
-            scale=np.asarray(scales, dtype=float),
-            kind=tuple(kind),
-            joint=np.asarray(joints, dtype=int),
-            E=np.where(np.hstack(H) != 0.0, Es, 0.0),
-        )
-
     def _make_rows(self, nodes: PathCoefficients, points: PathCoefficients) -> ConstraintRows:
         N = points.s.shape[0]
         stage = np.arange(N)
-        rows = self._point_rows(nodes, points, stage, np.zeros(N), velocity=False)
+        rows = point_rows(self, nodes, points, stage, np.zeros(N), velocity=False)
         if self.scheme == "interpolation":
             ends = nodes.take(slice(1, None))
-            rows = _stack_rows(rows, self._point_rows(nodes, ends, stage, 2.0 * np.diff(self.s), velocity=False))
+            rows = stack_rows(rows, point_rows(self, nodes, ends, stage, 2.0 * np.diff(self.s), velocity=False))
         if len(self.interior):
-            rows = _stack_rows(rows, self._interior_rows(nodes))
+            rows = stack_rows(rows, interior_rows(self, nodes))
         return rows
-
-    def _interior_rows(self, nodes: PathCoefficients) -> ConstraintRows:
-        """The rows of :attr:`interior`: one block, a column per point of the busiest stage."""
-        pts = self.interior
-        N = self.N
-        if pts.stage.min() < 0 or pts.stage.max() >= N:
-            raise InvalidInputError("interior.stage", int(pts.stage.max()), f"interval index outside 0…{N - 1}")
-        channels = self.channels
-        if pts.channel.min() < 0 or pts.channel.max() >= len(channels):
-            raise InvalidInputError(
-                "interior.channel", int(pts.channel.max()), f"channel outside 0…{len(channels) - 1}"
-            )
-        s_pt = self.s[pts.stage] + pts.theta * np.diff(self.s)[pts.stage]
-        unique_s, inverse = np.unique(s_pt, return_inverse=True)
-        coeffs = path_coefficients(self.robot, self.path, unique_s)
-        w1 = self.weights[1]
-        # column of each point: its rank among the points of its stage (so the block is as narrow as the
-        # busiest stage); a column mixes channels, so its kind is "interior" and its joint −1
-        order = np.lexsort((pts.theta, pts.channel, pts.stage))
-        st_sorted = pts.stage[order]
-        first = np.r_[True, st_sorted[1:] != st_sorted[:-1]]
-        run_start = np.maximum.accumulate(np.where(first, np.arange(st_sorted.size), 0))
-        column = np.empty(st_sorted.size, dtype=int)
-        column[order] = np.arange(st_sorted.size) - run_start
-        width = int(column.max()) + 1
-        E = 2.0 * (pts.theta - w1) * np.diff(self.s)[pts.stage]
-        # columns in the order of ``channels``
-        full = self._point_rows(nodes, coeffs.take(inverse), pts.stage, E, velocity=True)
-        block = _trivial_rows(N, width)
-        every = np.arange(len(pts))
-        for name in ("F", "G", "H", "lo", "hi", "E"):
-            getattr(block, name)[pts.stage, column] = getattr(full, name)[every, pts.channel]
-        return block
 
     def _make_b_upper(self, nodes: PathCoefficients) -> np.ndarray:
         vel = self.robot.velocity_limits
@@ -585,44 +331,3 @@ class Problem:
         """b̂ at the constraint points from grid values b (N+1,), shape (N,)."""
         w0, w1 = self.weights
         return w0 * b[:-1] + w1 * b[1:]
-
-
-#: peak memory of a certified solve, [bytes] = MEMORY_BASE + N·(MEMORY_PER_INTERVAL + MEMORY_PER_JOINT·n), with a
-#: margin of 1.5 over the peaks measured for socp and toppra-lp (docs/performance-notes.md)
-MEMORY_BASE = 0.5e9
-MEMORY_PER_INTERVAL = 1.5 * 5.0e3
-MEMORY_PER_JOINT = 1.5 * 0.8e3
-
-
-def memory_estimate(N: int, dof: int) -> float:
-    """Estimated peak memory of a certified solve on N intervals of an n-joint robot [bytes]."""
-    return MEMORY_BASE + N * (MEMORY_PER_INTERVAL + MEMORY_PER_JOINT * dof)
-
-
-def available_memory() -> float:
-    """The memory this machine can give now [bytes] (Linux ``MemAvailable``, else the physical memory; inf when
-    neither is known)."""
-    try:
-        with open("/proc/meminfo", encoding="ascii") as fh:
-            for line in fh:
-                if line.startswith("MemAvailable:"):
-                    return float(line.split()[1]) * 1024.0
-    except OSError:
-        pass
-    try:
-        return float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
-    except (ValueError, OSError, AttributeError):
-        return float("inf")
-
-
-def check_memory(N: int, dof: int) -> None:
-    """Refuse a grid whose solve would not fit in memory, before anything is allocated."""
-    need, have = memory_estimate(N, dof), available_memory()
-    if need > have:
-        largest = int((have - MEMORY_BASE) / (MEMORY_PER_INTERVAL + MEMORY_PER_JOINT * dof))
-        raise InvalidInputError(
-            "grid",
-            N,
-            f"a solve on {N} intervals needs about {need / 1e9:.3g} GB, more than the {have / 1e9:.3g} GB available"
-            f" (the largest N that fits for {dof} joints is about {max(largest, 0)})",
-        )

@@ -36,7 +36,7 @@ plane, by a quadratic Bezier curve p0 → p1 → p2:
    of a quadratic in [0, 1]); ṡ_k = y(t), b_k = ṡ_k², and a follows from b_{k+1} = b_k + 2 a_k Δ_k.
 
 **Safety (repair rule).** For every candidate window the limit rows at its constraint points and the velocity
-cap at its grid points are evaluated (:class:`~cvxtopp.problem.ConstraintRows`, ``problem.b_upper``). A
+cap at its grid points are evaluated (:class:`~cvxtopp.rows.ConstraintRows`, ``problem.b_upper``). A
 candidate is admissible when its worst normalised violation is ≤ max(``violation_tol``, the input profile's
 own worst violation on that window) and it costs at most ``window_penalty_max`` of the profile's duration.
 When no candidate is admissible, these repairs are tried in order until one is:
