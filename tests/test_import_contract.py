@@ -27,6 +27,7 @@ PLACE = {
     "cvxtopp.trajectory": "robot/path",
     "cvxtopp.diagnose": "robot/path",
     "cvxtopp.dynamics": "dynamics",
+    "cvxtopp.constraints": "dynamics",
     "cvxtopp.feasibility": "dynamics",
     "cvxtopp.result": "dynamics",
     "cvxtopp.metrics": "dynamics",

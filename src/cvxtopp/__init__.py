@@ -9,6 +9,7 @@ from __future__ import annotations
 import logging
 
 from .api import available_methods, solve
+from .constraints import CartesianSpeed, UserRows
 from .errors import CvxtoppError, InfeasibleError, InvalidInputError, OutputError, SolverError
 from .metrics import Metrics, evaluate
 from .path import JointPath
@@ -23,6 +24,7 @@ __version__ = "0.1.0"
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 
 __all__ = [
+    "CartesianSpeed",
     "CvxtoppError",
     "InfeasibleError",
     "InvalidInputError",
@@ -36,6 +38,7 @@ __all__ = [
     "SolverError",
     "Timings",
     "Trajectory",
+    "UserRows",
     "__version__",
     "available_methods",
     "available_smoothers",

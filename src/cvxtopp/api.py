@@ -76,7 +76,8 @@ def solve(
     ------
     InvalidInputError
         An unknown method, option or setting (the message names it and lists the valid ones), a value of
-        the wrong type, or a limit that makes the problem meaningless (:func:`cvxtopp.wellposed.check_magnitudes`).
+        the wrong type, a limit that makes the problem meaningless (:func:`cvxtopp.wellposed.check_magnitudes`),
+        or ``problem.constraints`` the method cannot keep (its ``Capabilities.limits``).
 
     Returns
     -------
@@ -100,6 +101,7 @@ def solve(
         if flag is not None and not isinstance(flag, (bool, np.bool_)):
             raise InvalidInputError(name, flag, f"must be True or False, not {type(flag).__name__}")
     spec = get_method(method)
+    spec.check_limits(problem)
     opts = spec.make_options(options, values=option_values)
     solver_settings = spec.make_settings(settings, solver)
     check_magnitudes(problem)  # a limit that makes the problem meaningless is named before any solver runs

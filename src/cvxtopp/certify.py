@@ -94,10 +94,11 @@ def checked(result: Result) -> Result:
 
 
 def _worst(problem: Problem, check: ContinuousCheck) -> str:
-    """ "the <kind> limit of joint j is exceeded by x (relative) at s=…": where ``check`` found its worst excess."""
-    k, theta, (kind, joint) = check.where_worst()
+    """ "the <kind> limit of joint j (or another channel's label) is exceeded by x (relative) at s=…": where
+    ``check`` found its worst excess."""
+    k, theta, channel = check.where_worst()
     s = problem.s[k] + theta * (problem.s[k + 1] - problem.s[k])
-    return f"the {kind} limit of joint {joint + 1} is exceeded by {check.worst:.3g} (relative) at s={s:.6g}"
+    return f"the {problem.channel_label(channel)} is exceeded by {check.worst:.3g} (relative) at s={s:.6g}"
 
 
 def exchange_points(check: ContinuousCheck) -> InteriorPoints:

@@ -26,6 +26,7 @@ from .cli_terminal import GuardedStdout, StdoutFailed, Terminated, in_flag_terms
 from .errors import CvxtoppError, InvalidInputError
 
 if TYPE_CHECKING:
+    from .constraints import CartesianSpeed
     from .path import JointPath
     from .robot import Robot
 
@@ -45,6 +46,7 @@ JSON_UNITS = {
     "build_time_s": "s",
     "solve_time_s": "s",
     "total_time_s": "s",
+    "ee_speed": "per --ee-speed FRAME=V: limit in m/s; max_ratio = max over the path of |v_ee| / limit (dense check)",
     "s": "path coordinate (path units)",
     "sd": "path velocity ds/dt (path units/s)",
 }
@@ -139,6 +141,35 @@ def build_path(spec: str, robot: Robot, robot_spec: str = "") -> JointPath:
     return JointPath.from_spec(spec, robot.dof)
 
 
+def parse_ee_speeds(items: Sequence[str], robot: Robot) -> tuple[CartesianSpeed, ...]:
+    """The ``--ee-speed FRAME=V`` options as :class:`~cvxtopp.constraints.CartesianSpeed` limits of ``robot``.
+
+    Raises
+    ------
+    InvalidInputError
+        Named ``--ee-speed`` with the value as typed: not FRAME=V, V not a number > 0, or a frame the robot does
+        not have (the message lists its frames).
+    """
+    from .constraints import CartesianSpeed, check_constraints
+
+    out = []
+    for item in items:
+        frame, sep, text = item.rpartition("=")
+        try:
+            value = float(text)
+        except ValueError:
+            value = float("nan")
+        if not sep or not frame:
+            raise InvalidInputError("--ee-speed", item, "expected FRAME=V: a frame name and a speed [m/s]")
+        limit = CartesianSpeed(frame, value)
+        try:
+            check_constraints((limit,), robot)
+        except InvalidInputError as exc:
+            raise InvalidInputError("--ee-speed", item, exc.reason) from None
+        out.append(limit)
+    return tuple(out)
+
+
 def apply_limit_options(robot: Robot, args: argparse.Namespace) -> Robot:
     """Apply --torque-scale / --coulomb / --viscous / --vel-limit / --acc-limit to ``robot``."""
     n = robot.dof
@@ -194,6 +225,13 @@ def _add_problem_options(p: argparse.ArgumentParser) -> None:
         help="joint velocity limits V1,V2,… [rad/s] (inf: none), or xF to scale the robot's (URDF) limits",
     )
     p.add_argument("--acc-limit", help="joint acceleration limits A1,A2,… [rad/s²] (inf: none), or xF to scale them")
+    p.add_argument(
+        "--ee-speed",
+        action="append",
+        default=[],
+        metavar="FRAME=V",
+        help="limit the linear speed of the pinocchio frame FRAME's origin to V [m/s] (repeatable)",
+    )
 
 
 class _HelpFormatter(argparse.HelpFormatter):
@@ -294,7 +332,10 @@ def _solve_command(args: argparse.Namespace) -> int:
 
     robot = apply_limit_options(build_robot(args.robot, args.torque_limit), args)
     path = build_path(args.path, robot, args.robot)
-    problem = Problem(robot, path, args.grid, scheme=args.scheme, sd_start=args.sd_start, sd_end=args.sd_end)
+    speeds = parse_ee_speeds(args.ee_speed, robot)
+    problem = Problem(
+        robot, path, args.grid, scheme=args.scheme, sd_start=args.sd_start, sd_end=args.sd_end, constraints=speeds
+    )
     options = _assignments(args.option, "--option")
     if args.max_jump is not None:
         options["max_jump"] = args.max_jump
@@ -322,6 +363,10 @@ def _solve_command(args: argparse.Namespace) -> int:
         "grid_violation": metrics.grid_violation(solved, result.profile),
         "continuous_violation": metrics.result_continuous_violation(result),
     }
+    ee_speed = [
+        {"frame": c.frame, "limit": c.limit, "max_ratio": ratio}
+        for c, ratio in zip(speeds, metrics.ee_speed_ratios(solved, result.profile), strict=True)
+    ]
     if args.trajectory_csv:
         traj.to_csv(args.trajectory_csv)
     if args.json:
@@ -341,6 +386,7 @@ def _solve_command(args: argparse.Namespace) -> int:
             "solver_status": result.solver_status,
             "duration": result.duration,
             **values,
+            "ee_speed": ee_speed,
             "build_time_s": result.timings.build_s,
             "solve_time_s": result.timings.solve_s,
             "total_time_s": result.timings.total_s,
@@ -365,6 +411,11 @@ def _solve_command(args: argparse.Namespace) -> int:
         print(f"  grid_violation      {values['grid_violation']:.3g} of the limit (at the grid points)")
         cv = values["continuous_violation"]
         print(f"  continuous_violation {cv:.3g} of the limit (RNEA on every interval; {result.feasibility})")
+        for entry in ee_speed:
+            print(
+                f"  ee_speed            max |v| of {entry['frame']} = {entry['max_ratio']:.6f} of its limit"
+                f" {entry['limit']:g} m/s"
+            )
         tm = result.timings
         parts = [("coefficients", tm.coefficients_s), ("build", tm.build_s), ("solve", tm.solve_s)]
         parts += [("smoothing", tm.smoothing_s)] if tm.smoothing_s else []

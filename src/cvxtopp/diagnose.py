@@ -261,15 +261,18 @@ class _Stages:
 
 
 def _interior_channel(problem: Problem, k: int, column: int) -> tuple[int, str]:
-    """(joint, limit kind) of the interior point in column ``column`` of stage k (Problem._interior_rows ranks
-    the points of a stage by channel, then θ)."""
+    """(joint, limit kind) of the interior point in column ``column`` of stage k (:func:`cvxtopp.rows.interior_rows`
+    ranks the points of a stage by channel, then θ); joint −1 for the channels of ``Problem.constraints``."""
     pts = problem.interior
     mine = np.flatnonzero(pts.stage == k)
     mine = mine[np.lexsort((pts.theta[mine], pts.channel[mine]))]
     if not 0 <= column < mine.size:
         return -1, ""
-    kind, joint = problem.channels[int(pts.channel[mine[column]])]
-    return joint, kind
+    channels = problem.channels
+    c = int(pts.channel[mine[column]])
+    kind, index = channels[c]
+    joint_channel = c < len(channels) - len(problem.extra_columns)  # the constraints' channels come last
+    return (index if joint_channel else -1), kind
 
 
 def _velocity_joint(problem: Problem, index: int) -> int:

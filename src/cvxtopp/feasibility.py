@@ -4,13 +4,16 @@ A profile fixes the time law between grid points too: on interval k, s̈ = a_k a
 At s = s_k + θΔ_k the robot is at q(s) with q̇ = q′(s)√b(s) and q̈ = q′(s)a_k + q″(s)b(s), and needs
 
 * the torque τ = RNEA(q, q̇, q̈) + f_c·sign(q̇) + K_v·q̇ within [τ_lower, τ_upper] (excess over τmax_j);
-* |q̇_j| ≤ v_j and |q̈_j| ≤ α_j where those limits are finite (excess relative to the limit).
+* |q̇_j| ≤ v_j and |q̈_j| ≤ α_j where those limits are finite (excess relative to the limit);
+* the limits of ``Problem.constraints`` (:mod:`cvxtopp.constraints`): the linear speed of a frame,
+  ‖J_v(q)·q̇‖ ≤ v_max by pinocchio's frame Jacobian, and the user rows, their function evaluated at s.
 
 :func:`dense_check` evaluates these at ``points`` + 1 equally spaced θ of every interval (both ends included),
 then refines the largest sample of every (interval, channel) within :data:`REFINE_BAND` of its limit by
 successive parabolic steps on the neighbouring samples' bracket, and evaluates the path's breakpoints (where
 q″ has kinks and a maximum may sit on a corner). Nothing here reads the Problem's rows or
-coefficients: only the robot, the path and the profile, so it can certify a result of any formulation.
+coefficients: only the robot, the path, the profile and the constraints, so it can certify a result of any
+formulation.
 Coulomb friction takes the sign of q′_j (the direction of motion, also at rest); where q′_j = 0 the
 ``conservative`` convention takes the worse of ±f_c, as the rows do.
 """
@@ -24,6 +27,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .compiled import HAVE_NUMBA, jit
+from .constraints import constraint_excess
 from .errors import InvalidInputError
 
 if TYPE_CHECKING:
@@ -127,6 +131,8 @@ def excess_at(problem: Problem, profile: Profile, stage: np.ndarray, theta: np.n
         robot.velocity_limits[vel], out,
     )  # fmt: skip
     (_channel_excess if HAVE_NUMBA else _channel_excess_numpy)(*args)
+    if problem.constraints:
+        out = np.hstack([out, constraint_excess(robot, problem.constraints, s, q, dqs, ddqs, a, b)])
     return out
 
 

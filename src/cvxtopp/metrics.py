@@ -13,6 +13,8 @@
   independent of any linear model. O(Δ) for collocation and midpoint, O(Δ²) for interpolation, ≤ 1e-6 for a
   certified result.
 * ``gap`` = T / T_socp − 1 against the SOCP on the same grid.
+* ``ee_speed_ratios`` = for each end-effector speed limit of ``Problem.constraints``, max over the path of
+  ‖v_ee‖/v_max by the same dense check (1 where the limit binds).
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "Metrics",
+    "ee_speed_ratios",
     "torque_jump",
     "torque_rate",
     "grid_violation",
@@ -103,6 +106,16 @@ def result_continuous_violation(result: Result) -> float:
     if result.feasibility != "unchecked":
         return float(result.continuous_excess)
     return continuous_violation(result.problem, result.profile)
+
+
+def ee_speed_ratios(problem: Problem, profile: Profile) -> tuple[float, ...]:
+    """max over the path of ‖v_ee‖/v_max for each :class:`~cvxtopp.constraints.CartesianSpeed` of
+    ``problem.constraints``, in their order, by the dense check (1 where the limit binds, dimensionless)."""
+    from .constraints import CartesianSpeed
+
+    check = dense_check(problem, profile)
+    columns = [i for i, (kind, _) in enumerate(check.channels) if kind == CartesianSpeed.kind]
+    return tuple(1.0 + float(check.excess[:, c].max()) for c in columns)
 
 
 def gap(duration: float, socp_duration: float) -> float:

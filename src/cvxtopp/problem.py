@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .constraints import CartesianSpeed, Constraint, UserRows, check_constraints, frame_speed, user_row_values
 from .dynamics import PathCoefficients, path_coefficients
 from .errors import InvalidInputError
 from .memory import check_memory
@@ -41,6 +42,8 @@ SCHEMES = ("interpolation", "collocation", "midpoint")
 #: default scale-aware ṡ cap: the fastest joint of the path may move at most this fast [rad/s].
 SD_CAP_JOINT_SPEED = 1e3
 COULOMB_CONVENTIONS = ("conservative", "toppra")
+#: the channels of the robot's own limits, indexed by joint (the others belong to Problem.constraints)
+JOINT_CHANNELS = ("torque", "acceleration", "velocity")
 
 
 @dataclass(frozen=True, eq=False)
@@ -67,6 +70,10 @@ class Problem:
         How sign(q′) = 0 and sign changes are treated (see module docstring).
     interior : InteriorPoints
         Extra rows inside the intervals (see module docstring); none by default.
+    constraints : tuple of CartesianSpeed / UserRows
+        Limits beyond the joint limits (:mod:`cvxtopp.constraints`): the end-effector speed of a frame (part of
+        ``b_upper`` at the grid points, a row inside the intervals) and user rows (rows at every constraint point
+        and inside the intervals). Each is a limit channel of its own (:attr:`channels`). None by default.
     """
 
     robot: Robot
@@ -78,6 +85,7 @@ class Problem:
     sd_max: float | None = None
     coulomb_convention: str = "conservative"
     interior: InteriorPoints = field(default_factory=InteriorPoints)
+    constraints: tuple[Constraint, ...] = ()
 
     s: np.ndarray = field(init=False, repr=False)
     points: PathCoefficients = field(init=False, repr=False)
@@ -86,6 +94,7 @@ class Problem:
     b_upper: np.ndarray = field(init=False, repr=False)
     sd_cap: float = field(init=False, repr=False)
     coefficient_time_s: float = field(init=False, repr=False)
+    extra_columns: tuple[tuple[int, int], ...] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         t0 = time.perf_counter()
@@ -137,6 +146,7 @@ class Problem:
             if not (np.isfinite(number) and number > 0):
                 raise InvalidInputError("sd_max", value, "must be finite and > 0 (or None: scale-aware)")
             object.__setattr__(self, "sd_max", number)
+        object.__setattr__(self, "constraints", check_constraints(self.constraints, self.robot))
         s = self._make_grid()
         object.__setattr__(self, "s", s)
 
@@ -159,6 +169,7 @@ class Problem:
             )
         cap = SD_CAP_JOINT_SPEED / dq_ref if self.sd_max is None else float(self.sd_max)
         object.__setattr__(self, "sd_cap", cap)
+        object.__setattr__(self, "extra_columns", self._extra_columns(nodes))
         object.__setattr__(self, "nodes", nodes)
         object.__setattr__(self, "points", points)
         object.__setattr__(self, "rows", self._make_rows(nodes, points))
@@ -235,14 +246,37 @@ class Problem:
             )
         return s
 
+    def _extra_columns(self, nodes: PathCoefficients) -> tuple[tuple[int, int], ...]:
+        """(constraint index, row) of every channel of :attr:`constraints`; a user function is called at the
+        first two nodes to learn how many rows it has."""
+        out: list[tuple[int, int]] = []
+        two = nodes.take(slice(0, 2))
+        for i, item in enumerate(self.constraints):
+            width = 1
+            if isinstance(item, UserRows):
+                width = user_row_values(item, i, two.s, two.q, two.dq, two.ddq)[0].shape[1]
+            out += [(i, column) for column in range(width)]
+        return tuple(out)
+
     @property
     def channels(self) -> tuple[tuple[str, int], ...]:
-        """The limit channels (kind, joint): torque of every joint, then finite acceleration and velocity limits."""
+        """The limit channels (kind, index): torque of every joint, then the finite acceleration and velocity
+        limits (index: the joint), then one per row of :attr:`constraints`, ``("ee-speed", e)`` or
+        ``("user", e)`` (index: e into :attr:`extra_columns`)."""
         robot = self.robot
         out = [("torque", j) for j in range(robot.dof)]
         out += [("acceleration", int(j)) for j in np.flatnonzero(np.isfinite(robot.acceleration_limits))]
         out += [("velocity", int(j)) for j in np.flatnonzero(np.isfinite(robot.velocity_limits))]
+        out += [(self.constraints[i].kind, e) for e, (i, _) in enumerate(self.extra_columns)]
         return tuple(out)
+
+    def channel_label(self, channel: tuple[str, int]) -> str:
+        """How a message names a channel: "torque limit of joint 2", "user row 'tau1'[0]", …"""
+        kind, index = channel
+        if kind in JOINT_CHANNELS:
+            return f"{kind} limit of joint {index + 1}"
+        owner, column = self.extra_columns[index]
+        return self.constraints[owner].label(column)
 
     def _make_rows(self, nodes: PathCoefficients, points: PathCoefficients) -> ConstraintRows:
         N = points.s.shape[0]
@@ -256,6 +290,8 @@ class Problem:
         return rows
 
     def _make_b_upper(self, nodes: PathCoefficients) -> np.ndarray:
+        """min(ṡ cap², (v_j/|q′_j|)² of the joint velocity limits, (v_max/‖J_v q′‖)² of the frame speed limits)
+        at every grid node, shape (N+1,)."""
         vel = self.robot.velocity_limits
         cap = np.full(self.s.shape[0], self.sd_cap**2)
         finite = np.isfinite(vel)
@@ -264,6 +300,13 @@ class Problem:
             with np.errstate(divide="ignore"):
                 bound = np.where(dq > 0, (vel[finite] / np.where(dq > 0, dq, 1.0)) ** 2, np.inf)
             cap = np.minimum(cap, bound.min(axis=1))
+        for item in self.constraints:
+            if isinstance(item, CartesianSpeed):
+                speed = frame_speed(self.robot, item.frame, nodes.q, nodes.dq)
+                with np.errstate(divide="ignore"):
+                    cap = np.minimum(
+                        cap, np.where(speed > 0, (item.limit / np.where(speed > 0, speed, 1.0)) ** 2, np.inf)
+                    )
         return cap
 
     # ------------------------------------------------------------------ conveniences

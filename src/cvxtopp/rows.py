@@ -6,7 +6,10 @@ point's pair (a_k, b̂_k) (:class:`ConstraintRows`, docs/design.md "Limits as ro
 
 * torque:  (τ_lower − g − τ_c) ≤ m·a + c·b̂ + K_v q′·√b̂ ≤ (τ_upper − g − τ_c), divided by τmax_j;
 * acceleration: −α_j ≤ q′_j·a + q″_j·b̂ ≤ α_j, divided by α_j (rows only for finite α_j);
-* velocity (interior points only; at the grid points it is the bound ``b_upper``): q′_j(s)²·b(s)/v_j² ≤ 1.
+* velocity (interior points only; at the grid points it is the bound ``b_upper``): q′_j(s)²·b(s)/v_j² ≤ 1,
+  and the same for the end-effector speed of a :class:`~cvxtopp.constraints.CartesianSpeed`,
+  ‖J_v(q)q′(s)‖²·b(s)/v_max² ≤ 1;
+* user rows (:class:`~cvxtopp.constraints.UserRows`): the function's rows, divided by its ``scale``.
 
 :class:`InteriorPoints` are the points s_k + θΔ_k inside the intervals where the exchange rounds of
 :mod:`cvxtopp.certify` add a row of one limit channel; :func:`interior_rows` writes them as one block.
@@ -19,6 +22,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .constraints import CartesianSpeed, frame_speed, user_row_values
 from .dynamics import PathCoefficients, path_coefficients
 from .errors import InvalidInputError
 
@@ -28,6 +32,7 @@ if TYPE_CHECKING:
 __all__ = [
     "ConstraintRows",
     "InteriorPoints",
+    "constraint_rows",
     "coulomb_shift",
     "interior_rows",
     "point_rows",
@@ -50,10 +55,10 @@ class ConstraintRows:
     scale : ndarray, shape (r,)
         The limit each row was divided by (τmax_j or α_j).
     kind : tuple of str, length r
-        ``"torque"`` or ``"acceleration"`` for each row; ``"interior"`` for the columns of interior points,
-        which hold rows of any channel (joint −1).
+        ``"torque"``, ``"acceleration"``, ``"velocity"``, ``"ee-speed"`` or ``"user"`` for each row;
+        ``"interior"`` for the columns of interior points, which hold rows of any channel (joint −1).
     joint : ndarray of int, shape (r,)
-        Joint index of each row.
+        Joint index of each row (−1 for the rows of :attr:`Problem.constraints`).
     """
 
     F: np.ndarray
@@ -209,7 +214,9 @@ def point_rows(
 ) -> ConstraintRows:
     """Rows of every channel at ``points`` (P of them, on intervals ``stage``), written on (a_k, b̂_k).
 
-    E (P,) places each point: its b(s) = b̂ + E·a, so F = F(s) + E·G(s). Velocity rows only when asked.
+    E (P,) places each point: its b(s) = b̂ + E·a, so F = F(s) + E·G(s). Velocity rows (of the joints and of
+    the :class:`~cvxtopp.constraints.CartesianSpeed` frames) only when asked; the columns are in the order of
+    :attr:`Problem.channels` (without the velocity channels when not asked).
     """
     robot = problem.robot
     n, P = robot.dof, points.s.shape[0]
@@ -241,6 +248,13 @@ def point_rows(
         kind += [name] * finite.size
         joints += finite.tolist()
         scales += bound.tolist()
+    for block in constraint_rows(problem, points, velocity):
+        for out, value in zip((F, G, H, lo, hi), block[:5], strict=True):
+            out.append(value)
+        width = block[0].shape[1]
+        kind += [block[5]] * width
+        joints += [-1] * width
+        scales += [block[6]] * width
     Gs = np.hstack(G)
     Es = np.repeat(E[:, None], Gs.shape[1], axis=1)
     return ConstraintRows(
@@ -254,6 +268,35 @@ def point_rows(
         joint=np.asarray(joints, dtype=int),
         E=np.where(np.hstack(H) != 0.0, Es, 0.0),
     )
+
+
+def constraint_rows(
+    problem: Problem, points: PathCoefficients, velocity: bool
+) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, str, float]]:
+    """(F, G, H, lo, hi, kind, scale) of each of ``problem.constraints`` at ``points``, normalised, (P, r) each.
+
+    A :class:`~cvxtopp.constraints.CartesianSpeed` is the row ‖J_v q′‖²·b/v_max² ≤ 1 (only with ``velocity``:
+    at the grid points it is part of ``b_upper``); a :class:`~cvxtopp.constraints.UserRows` is its function's
+    rows, which must have as many columns as :attr:`Problem.extra_columns` gave it.
+    """
+    P = points.s.shape[0]
+    out = []
+    for i, item in enumerate(problem.constraints):
+        if isinstance(item, CartesianSpeed):
+            if velocity:
+                speed = frame_speed(problem.robot, item.frame, points.q, points.dq)
+                zero = np.zeros((P, 1))
+                G = ((speed / item.limit) ** 2)[:, None]
+                out.append((zero, G, zero, -np.ones((P, 1)), np.ones((P, 1)), item.kind, float(item.limit)))
+            continue
+        F, G, H, lo, hi = user_row_values(item, i, points.s, points.q, points.dq, points.ddq)
+        width = sum(1 for owner, _ in problem.extra_columns if owner == i)
+        if F.shape[1] != width:
+            raise InvalidInputError(
+                f"constraints[{i}]", item.name, f"the row function returned {F.shape[1]} rows here and {width} before"
+            )
+        out.append((F, G, H, lo, hi, item.kind, float(item.scale)))
+    return out
 
 
 def interior_rows(problem: Problem, nodes: PathCoefficients) -> ConstraintRows:

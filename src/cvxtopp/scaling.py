@@ -31,6 +31,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from .constraints import UserRows
 from .errors import InfeasibleError
 from .path import JointPath
 from .problem import Problem
@@ -101,7 +102,9 @@ def rescaled_problem(problem: Problem, lam: float) -> Problem:
     Returns
     -------
     Problem
-        A new Problem whose coefficients are those of ``problem`` scaled as in the module docstring.
+        A new Problem whose coefficients are those of ``problem`` scaled as in the module docstring; its
+        :class:`~cvxtopp.constraints.UserRows` carry λ in ``path_scale`` (their functions still see the caller's
+        s, q′, q″), a frame speed limit is the same limit in any path coordinate.
     """
     path = problem.path
     lam = float(lam)
@@ -122,6 +125,10 @@ def rescaled_problem(problem: Problem, lam: float) -> Problem:
         sd_max=problem.sd_cap / lam,
         coulomb_convention=problem.coulomb_convention,
         interior=problem.interior,
+        constraints=tuple(
+            dataclasses.replace(c, path_scale=c.path_scale * lam) if isinstance(c, UserRows) else c
+            for c in problem.constraints
+        ),
     )
 
 

@@ -10,6 +10,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, fields
 from typing import TYPE_CHECKING, Any
 
+from ..constraints import CONSTRAINT_CAPABILITIES
 from ..errors import InvalidInputError
 from .options import SolverSettings, check_solver_options, parse
 
@@ -36,7 +37,9 @@ class Capabilities:
     friction : tuple of str
         The friction terms it handles (``coulomb``, ``viscous``).
     limits : tuple of str
-        The limits it keeps (``torque``, ``velocity``, ``acceleration``, ``torque_jump``).
+        The limits it keeps (``torque``, ``velocity``, ``acceleration``, ``torque_jump``, and the
+        ``Problem.constraints`` kinds ``cartesian_speed``, ``user_rows``; see
+        :data:`cvxtopp.constraints.CONSTRAINT_CAPABILITIES`).
     objectives : tuple of str
         The objectives it minimises.
     sets : tuple of str
@@ -51,7 +54,7 @@ class Capabilities:
 
     schemes: tuple[str, ...] = ("collocation", "interpolation", "midpoint")
     friction: tuple[str, ...] = ("coulomb", "viscous")
-    limits: tuple[str, ...] = ("torque", "velocity", "acceleration")
+    limits: tuple[str, ...] = ("torque", "velocity", "acceleration", "cartesian_speed", "user_rows")
     objectives: tuple[str, ...] = ("time",)
     sets: tuple[str, ...] = ()
     optional_sets: tuple[str, ...] = ()
@@ -120,6 +123,25 @@ class MethodSpec:
             raise InvalidInputError("options", given, f"expected {self.options.__name__} or a mapping")
         off = {name: False for name in self.capabilities.optional_sets} if fastest else {}
         return parse(self.options, {**off, **base, **(values or {})}, what)
+
+    def check_limits(self, problem: Problem) -> None:
+        """Refuse a problem whose :attr:`~cvxtopp.Problem.constraints` this method cannot keep.
+
+        Raises
+        ------
+        InvalidInputError
+            Naming the method, the constraint kinds it lacks and the methods that have them.
+        """
+        needed = {CONSTRAINT_CAPABILITIES[type(c).__name__] for c in problem.constraints}
+        missing = sorted(needed - set(self.capabilities.limits))
+        if missing:
+            able = [name for name, spec in methods().items() if needed <= set(spec.capabilities.limits)]
+            raise InvalidInputError(
+                "method",
+                self.name,
+                f"cannot keep the problem's {', '.join(missing)} constraints; methods that can: "
+                f"{', '.join(able) or 'none'}",
+            )
 
     def make_settings(self, given: SolverSettings | Mapping[str, object] | None, solver: str | None) -> SolverSettings:
         """The solver settings from an instance, a mapping or None, checked against ``solver``."""

@@ -63,7 +63,9 @@ SPEC = register(
         run=solve_smooth_socp,
         options=SmoothSocpOptions,
         capabilities=Capabilities(
-            limits=("torque", "velocity", "acceleration", "torque_jump"), requires=("max_jump",), global_optimum=True
+            limits=("torque", "velocity", "acceleration", "torque_jump", "cartesian_speed", "user_rows"),
+            requires=("max_jump",),
+            global_optimum=True,
         ),
         solvers=lambda: tuple(conic_solvers()),
     )

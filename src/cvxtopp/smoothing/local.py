@@ -194,6 +194,7 @@ def local_resolve(problem: Problem, b: np.ndarray, i0: int, i2: int, delta: floa
         sd_max=problem.sd_max,
         coulomb_convention=problem.coulomb_convention,
         interior=_window_interior(problem.interior, lo, hi),
+        constraints=problem.constraints,
     )
     fixed = {i0 - lo: float(b[i0])} if lo < i0 else {}
     if hi > i2:

@@ -1,0 +1,245 @@
+"""Constraints beyond the joint limits (issue 15): the end-effector speed of a frame and user rows.
+
+The end-effector speed is checked independently of cvxtopp: pinocchio's ``getFrameVelocity`` from the q, q̇ of
+the sampled trajectory (cvxtopp's rows and dense check use ``computeFrameJacobian``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import warnings
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import cvxtopp as ct
+from cvxtopp.bench import suites
+from cvxtopp.bench.scenario import Scenario
+from cvxtopp.feasibility import dense_check
+from cvxtopp.formulations import registry
+from cvxtopp.metrics import ee_speed_ratios
+
+from . import tolerances as tol
+
+#: the end-effector speed binds somewhere: the largest sampled ‖v_ee‖/v_max is at least 1 − this
+BINDS = 1e-4
+#: a user row and the built-in limit it restates give the same duration (same rows up to rounding)
+SAME_ROWS_REL = 1e-9
+
+
+def _ur5() -> tuple[ct.Robot, ct.JointPath]:
+    if suites._erd_root() is None:
+        pytest.skip("example-robot-data not installed")
+    robot = suites._erd_robot("ur5")
+    return robot, suites.build_path(Scenario("ee", "erd:ur5", "random:1"), robot)
+
+
+def _arm6() -> tuple[ct.Robot, ct.JointPath]:
+    return ct.Robot.arm6(), ct.JointPath.random_waypoints(6, seed=1)
+
+
+def sampled_ee_speed(result: ct.Result, frame: str, dt: float = 1e-3) -> np.ndarray:
+    """‖v‖ of ``frame``'s origin at the trajectory's samples, by pinocchio's forward kinematics [m/s]."""
+    traj = result.trajectory(dt=dt)
+    model = result.problem.robot.model
+    data = model.createData()
+    fid = model.getFrameId(frame)
+    out = np.empty(traj.t.shape[0])
+    for i in range(out.size):
+        pin.forwardKinematics(model, data, traj.q[i], traj.dq[i])
+        pin.updateFramePlacements(model, data)
+        out[i] = np.linalg.norm(pin.getFrameVelocity(model, data, fid, pin.LOCAL_WORLD_ALIGNED).linear)
+    return out
+
+
+@pytest.mark.parametrize("robot_path, frame, limit", [(_ur5, "tool0", 0.5), (_arm6, "wrist_3_link", 0.5)])
+@pytest.mark.parametrize("method", ["socp", "toppra-lp"])
+def test_ee_speed_holds_in_continuous_time_and_binds(robot_path, frame: str, limit: float, method: str) -> None:
+    robot, path = robot_path()
+    free = ct.solve(ct.Problem(robot, path, 150), method)
+    problem = ct.Problem(robot, path, 150, constraints=(ct.CartesianSpeed(frame, limit),))
+    result = ct.solve(problem, method)
+    assert result.feasibility == "certified" and result.continuous_excess <= tol.CONTINUOUS_LIMIT
+    check = dense_check(result.problem, result.profile)
+    assert check.worst_of("ee-speed") <= tol.CONTINUOUS_LIMIT
+    speed = sampled_ee_speed(result, frame)
+    assert speed.max() <= limit * (1 + tol.CONTINUOUS_LIMIT)
+    assert speed.max() >= limit * (1 - BINDS)  # the limit binds somewhere
+    assert result.duration > free.duration * (1 + 1e-3)  # and costs time
+    (ratio,) = ee_speed_ratios(result.problem, result.profile)
+    assert speed.max() / limit == pytest.approx(ratio, abs=tol.CONTINUOUS_LIMIT)  # both find the same peak
+
+
+def _torque_row(robot: ct.Robot, joint: int, limit: float, viscous: float = 0.0):
+    """The torque limit |τ_joint + K_v q̇_joint| ≤ limit as user rows, from cvxtopp's own RNEA."""
+
+    def rows(s, q, dq, ddq):
+        zero = np.zeros_like(q)
+        g = robot.inverse_dynamics(q, zero, zero)[:, joint]
+        m = robot.inverse_dynamics(q, zero, dq)[:, joint] - g
+        c = robot.inverse_dynamics(q, dq, ddq)[:, joint] - g
+        return m, c, viscous * dq[:, joint], -limit - g, limit - g
+
+    return rows
+
+
+@pytest.mark.parametrize(
+    "method, solver, settings",
+    [("socp", None, {}), ("socp", None, {"socp_backend": "cvxpy"}), ("toppra-lp", None, {}),
+     ("toppra-lp", "exact", {}), ("toppra-lp", None, {"direct": False})],
+)  # fmt: skip
+def test_a_user_row_equals_the_builtin_limit_it_restates(method: str, solver, settings) -> None:
+    robot, path = _arm6()
+    limit = 0.6 * robot.torque_upper[0]
+    tight = robot.with_limits(torque_limits=np.r_[limit, robot.torque_upper[1:]])
+    row = ct.UserRows(_torque_row(robot, 0, limit), "tau1", scale=limit)
+    user = ct.solve(ct.Problem(robot, path, 200, constraints=(row,)), method, solver, settings=settings, certify=False)
+    builtin = ct.solve(ct.Problem(tight, path, 200), method, solver, settings=settings, certify=False)
+    assert user.duration == pytest.approx(builtin.duration, rel=SAME_ROWS_REL)
+    assert user.duration > ct.solve(ct.Problem(robot, path, 200), method, solver, certify=False).duration
+
+
+@pytest.mark.parametrize("method", ["socp", "toppra-lp"])
+def test_user_rows_are_certified_between_grid_points(method: str) -> None:
+    robot, path = _arm6()
+    limit = 0.6 * robot.torque_upper[0]
+    row = ct.UserRows(_torque_row(robot, 0, limit), "tau1", scale=limit)
+    problem = ct.Problem(robot, path, 150, constraints=(row,))
+    result = ct.solve(problem, method)
+    assert result.feasibility == "certified"
+    check = dense_check(result.problem, result.profile)
+    assert check.worst_of("user") <= tol.CONTINUOUS_LIMIT
+    assert check.excess[:, [c for c, (kind, _) in enumerate(check.channels) if kind == "user"]].max() > -1e-4
+    assert len(result.problem.interior)  # the certificate needed interior rows
+    # the torque recomputed by pinocchio on the samples keeps the tighter limit
+    traj = result.trajectory(dt=1e-3)
+    assert np.abs(traj.tau[:, 0]).max() <= limit * (1 + tol.CONTINUOUS_LIMIT)
+    # on one grid (refine=False: the refined grids differ, since the switch detection weighs joint 1's torque
+    # jumps by its own τmax) the certified user row and the certified built-in limit agree
+    tight = robot.with_limits(torque_limits=np.r_[limit, robot.torque_upper[1:]])
+    same_grid = ct.solve(problem, method, refine=False)
+    builtin = ct.solve(ct.Problem(tight, path, 150), method, refine=False)
+    assert same_grid.feasibility == builtin.feasibility == "certified"
+    assert same_grid.duration == pytest.approx(builtin.duration, rel=SAME_ROWS_REL)
+
+
+def test_a_user_row_with_a_root_term_is_solved_like_viscous_friction() -> None:
+    robot, path = _arm6()
+    limit, kv = 0.6 * robot.torque_upper[0], 2.0
+    row = ct.UserRows(_torque_row(robot, 0, limit, viscous=kv), "tau1", scale=limit)
+    user = ct.solve(ct.Problem(robot, path, 100, constraints=(row,)), "socp", certify=False)
+    plain = ct.solve(ct.Problem(robot, path, 100, constraints=(dataclasses.replace(row, function=_torque_row(
+        robot, 0, limit)),)), "socp", certify=False)  # fmt: skip
+    assert user.duration > plain.duration
+    assert user.friction_iterations >= 2  # the convex–concave iterations ran
+    assert ct.evaluate(user).grid_violation <= tol.GRID_VIOLATION
+
+
+def test_user_rows_follow_the_path_coordinate_normalisation() -> None:
+    """A row b ≤ c written for s ∈ [0, 1], and the same row for s' = 1000·s (b' = 1e6·b), solved on s/λ."""
+    robot = ct.Robot.two_link()
+    q = np.array([[0.0, 0.2], [0.4, 0.5], [0.9, 0.3], [1.2, 0.9]])
+    cap = 0.3
+
+    def bound(scale: float):
+        def rows(s, q, dq, ddq):
+            one = np.ones((s.shape[0], 1))
+            return 0 * one, one, -np.inf * one, (cap * scale) ** 2 * one
+
+        return rows
+
+    durations = []
+    for scale in (1.0, 1e3):
+        path = ct.JointPath.from_waypoints(np.linspace(0.0, scale, 4), q)
+        problem = ct.Problem(robot, path, 100, constraints=(ct.UserRows(bound(scale), "sd", scale=scale**2),))
+        result = ct.solve(problem, "toppra-lp", "exact", certify=False)
+        durations.append(result.duration)
+        if scale != 1.0:
+            assert "path_rescale" in result.settings
+        assert result.sd.max() <= cap * scale * (1 + 1e-9)
+    assert durations[1] == pytest.approx(durations[0], rel=1e-9)
+
+
+def test_smoothers_and_smooth_socp_keep_the_ee_speed() -> None:
+    robot, path = _arm6()
+    limit = 0.5
+    problem = ct.Problem(robot, path, 150, constraints=(ct.CartesianSpeed("wrist_3_link", limit),))
+    base = ct.solve(problem, "toppra-lp")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        smoothed = ct.smooth(base, "improved-bezier")
+    jumpy = ct.solve(problem, "smooth-socp", max_jump=0.5)
+    for result in (smoothed, jumpy):
+        assert result.feasibility == "certified"
+        assert sampled_ee_speed(result, "wrist_3_link").max() <= limit * (1 + tol.CONTINUOUS_LIMIT)
+
+
+def test_a_method_without_the_capability_refuses(monkeypatch) -> None:
+    robot, path = _arm6()
+    spec = registry.get_method("toppra-lp")
+    lacking = dataclasses.replace(
+        spec, name="joints-only", capabilities=dataclasses.replace(spec.capabilities, limits=("torque",))
+    )
+    monkeypatch.setitem(registry._REGISTRY, "joints-only", lacking)
+    problem = ct.Problem(robot, path, 20, constraints=(ct.CartesianSpeed("wrist_3_link", 0.5),))
+    with pytest.raises(ct.InvalidInputError) as info:
+        ct.solve(problem, "joints-only")
+    assert info.value.field == "method" and "cartesian_speed" in info.value.reason and "socp" in info.value.reason
+    ct.solve(ct.Problem(robot, path, 20), "joints-only")  # a problem without them is solved
+
+
+def _rows_returning(*arrays):
+    return ct.UserRows(lambda s, q, dq, ddq: tuple(np.broadcast_to(a, (s.shape[0], 1)) for a in arrays), "bad")
+
+
+@pytest.mark.parametrize(
+    "constraints, field, words",
+    [
+        ((ct.CartesianSpeed("nosuch", 1.0),), "constraints[0].frame", "available: universe, base_link"),
+        ((ct.CartesianSpeed("wrist_3_link", -1.0),), "constraints[0].limit", "> 0"),
+        ((ct.CartesianSpeed("wrist_3_link", float("nan")),), "constraints[0].limit", "finite"),
+        ("tool0", "constraints", "tuple of CartesianSpeed / UserRows"),
+        ((3,), "constraints[0]", "not int"),
+        ((ct.UserRows("f"),), "constraints[0].function", "callable"),
+        ((ct.UserRows(lambda *a: None, ""),), "constraints[0].name", "non-empty"),
+        ((ct.UserRows(lambda *a: None, scale=0.0),), "constraints[0].scale", "> 0"),
+        ((ct.UserRows(lambda *a: None),), "constraints[0]", "(F, G, lo, hi) or (F, G, H, lo, hi)"),
+        ((ct.UserRows(lambda *a: 1 / 0),), "constraints[0]", "raised ZeroDivisionError"),
+        ((_rows_returning(np.nan, 1.0, -1.0, 1.0),), "constraints[0].F", "NaN or inf"),
+        ((_rows_returning(0.0, 1.0, 1.0, -1.0),), "constraints[0].lo", "lo <= hi"),
+        ((_rows_returning(0.0, 1.0, -np.inf, np.inf),), "constraints[0].lo", "at most one side infinite"),
+        ((ct.UserRows(lambda s, q, dq, ddq: (q, q, q, q[:, :1])),), "constraints[0]", "one shape"),
+        ((ct.UserRows(lambda s, q, dq, ddq: (q[0], q[0], q[0], q[0])),), "constraints[0].F", "shape (P, r)"),
+    ],
+)
+def test_bad_constraints_are_refused_naming_the_field(constraints, field: str, words: str) -> None:
+    robot, path = _arm6()
+    with pytest.raises(ct.InvalidInputError) as info:
+        ct.Problem(robot, path, 20, constraints=constraints)
+    assert info.value.field == field and words in str(info.value)
+
+
+def test_a_row_function_whose_row_count_changes_is_refused() -> None:
+    robot, path = _arm6()
+
+    def rows(s, q, dq, ddq):
+        r = 1 if s.shape[0] == 2 else 2  # one row at the first call (two points), two later
+        one = np.ones((s.shape[0], r))
+        return 0 * one, one, -one, one
+
+    with pytest.raises(ct.InvalidInputError) as info:
+        ct.Problem(robot, path, 20, constraints=(ct.UserRows(rows, "moody"),))
+    assert info.value.field == "constraints[0]" and "returned 2 rows here and 1 before" in info.value.reason
+
+
+def test_constraint_channels_name_themselves() -> None:
+    robot, path = _arm6()
+    row = ct.UserRows(_torque_row(robot, 0, 0.6 * robot.torque_upper[0]), "tau1")
+    problem = ct.Problem(robot, path, 20, constraints=(ct.CartesianSpeed("wrist_3_link", 0.5), row))
+    assert problem.channels[-2:] == (("ee-speed", 0), ("user", 1))
+    assert problem.channel_label(problem.channels[-2]) == "end-effector speed limit of frame 'wrist_3_link' (0.5 m/s)"
+    assert problem.channel_label(problem.channels[-1]) == "user row 'tau1'[0]"
+    assert problem.channel_label(("torque", 1)) == "torque limit of joint 2"
+    assert problem.rows.kind.count("user") == 2  # interpolation: both ends of every interval; no ee-speed rows
+    assert "ee-speed" not in problem.rows.kind
