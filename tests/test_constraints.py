@@ -7,7 +7,10 @@ the sampled trajectory (cvxtopp's rows and dense check use ``computeFrameJacobia
 from __future__ import annotations
 
 import dataclasses
+import json
+import re
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -16,16 +19,15 @@ import pytest
 import cvxtopp as ct
 from cvxtopp.bench import suites
 from cvxtopp.bench.scenario import Scenario
+from cvxtopp.cli import EXIT_INPUT, main
 from cvxtopp.feasibility import dense_check
 from cvxtopp.formulations import registry
 from cvxtopp.metrics import ee_speed_ratios
 
 from . import tolerances as tol
 
-#: the end-effector speed binds somewhere: the largest sampled ‖v_ee‖/v_max is at least 1 − this
-BINDS = 1e-4
-#: a user row and the built-in limit it restates give the same duration (same rows up to rounding)
-SAME_ROWS_REL = 1e-9
+BINDS = tol.EE_SPEED_BINDS
+SAME_ROWS_REL = tol.USER_ROW_SAME_REL
 
 
 def _ur5() -> tuple[ct.Robot, ct.JointPath]:
@@ -161,10 +163,11 @@ def test_user_rows_follow_the_path_coordinate_normalisation() -> None:
     assert durations[1] == pytest.approx(durations[0], rel=1e-9)
 
 
-def test_smoothers_and_smooth_socp_keep_the_ee_speed() -> None:
+def test_smoothers_and_smooth_socp_keep_the_ee_speed_and_user_rows() -> None:
     robot, path = _arm6()
-    limit = 0.5
-    problem = ct.Problem(robot, path, 150, constraints=(ct.CartesianSpeed("wrist_3_link", limit),))
+    limit, torque = 0.5, 0.6 * robot.torque_upper[0]
+    row = ct.UserRows(_torque_row(robot, 0, torque), "tau1", scale=torque)
+    problem = ct.Problem(robot, path, 100, constraints=(ct.CartesianSpeed("wrist_3_link", limit), row))
     base = ct.solve(problem, "toppra-lp")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -173,6 +176,8 @@ def test_smoothers_and_smooth_socp_keep_the_ee_speed() -> None:
     for result in (smoothed, jumpy):
         assert result.feasibility == "certified"
         assert sampled_ee_speed(result, "wrist_3_link").max() <= limit * (1 + tol.CONTINUOUS_LIMIT)
+        tau = result.trajectory(dt=1e-3).tau[:, 0]
+        assert np.abs(tau).max() <= torque * (1 + tol.CONTINUOUS_LIMIT)
 
 
 def test_a_method_without_the_capability_refuses(monkeypatch) -> None:
@@ -243,3 +248,61 @@ def test_constraint_channels_name_themselves() -> None:
     assert problem.channel_label(("torque", 1)) == "torque limit of joint 2"
     assert problem.rows.kind.count("user") == 2  # interpolation: both ends of every interval; no ee-speed rows
     assert "ee-speed" not in problem.rows.kind
+
+
+@pytest.mark.parametrize("method", ["socp", "toppra-lp"])
+def test_an_infeasible_user_row_is_diagnosed_as_such(method: str) -> None:
+    robot, path = _arm6()
+
+    def at_least(s, q, dq, ddq):  # ṡ² ≥ 1 beyond s = 0.5: more than the torque limits allow there
+        one = np.ones((s.shape[0], 1))
+        return 0 * one, one, (s[:, None] > 0.5) * one, 2 * one
+
+    problem = ct.Problem(robot, path, 50, constraints=(ct.UserRows(at_least, "fast"),))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with pytest.raises(ct.InfeasibleError) as info:
+            ct.solve(problem, method)
+    assert "the user limit of Problem.constraints" in str(info.value) and info.value.joint == -1
+
+
+def test_cli_ee_speed_reports_the_peak_ratio(capsys) -> None:
+    argv = ["solve", "--robot", "arm6", "--path", "random:1", "--grid", "100", "--ee-speed", "wrist_3_link=0.5"]
+    assert main([*argv, "--json"]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    (entry,) = payload["ee_speed"]
+    assert entry["frame"] == "wrist_3_link" and entry["limit"] == 0.5
+    assert 1 - BINDS <= entry["max_ratio"] <= 1 + tol.CONTINUOUS_LIMIT
+    assert payload["feasibility"] == "certified" and "ee_speed" in payload["units"]
+    assert main(argv) == 0
+    assert "ee_speed            max |v| of wrist_3_link = 1.0000" in capsys.readouterr().out
+    assert main(argv[:-2] + ["--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["ee_speed"] == []
+
+
+@pytest.mark.parametrize(
+    "value, words",
+    [
+        ("nosuch=1", "--ee-speed='nosuch=1': not a frame of robot 'arm6'; available: universe, base_link"),
+        ("wrist_3_link", "--ee-speed='wrist_3_link': expected FRAME=V"),
+        ("wrist_3_link=fast", "--ee-speed='wrist_3_link=fast': must be finite"),
+        ("wrist_3_link=-1", "--ee-speed='wrist_3_link=-1': must be > 0"),
+    ],
+)
+def test_cli_ee_speed_errors_name_the_flag(capsys, value: str, words: str) -> None:
+    code = main(["solve", "--robot", "arm6", "--path", "random:1", "--grid", "20", "--ee-speed", value])
+    err = capsys.readouterr().err
+    assert code == EXIT_INPUT and len(err.strip().splitlines()) == 1 and words in err
+
+
+def test_readme_user_row_example_runs_verbatim(tmp_path: Path, monkeypatch, capsys) -> None:
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    (block,) = [b for b in re.findall(r"```python\n(.*?)```", text, flags=re.S) if "ct.UserRows(" in b]
+    monkeypatch.chdir(tmp_path)
+    exec(compile(block, "README.md", "exec"), {})
+    out = capsys.readouterr().out
+    assert "certified" in out
+    ratios = [float(v) for v in re.findall(r"= (\d\.\d+)$", out, flags=re.M)]
+    assert len(ratios) == 2 and all(1 - BINDS <= r <= 1 + tol.CONTINUOUS_LIMIT for r in ratios)
+    for line in out.splitlines():  # the README quotes the output
+        assert line in text, line

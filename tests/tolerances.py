@@ -71,3 +71,10 @@ GREEDY_GAP_FLAG = 0.5
 
 #: a certified result's largest excess of any limit between grid points (cvxtopp.feasibility.CONTINUOUS_LIMIT)
 CONTINUOUS_LIMIT = 1e-6
+
+#: end-effector speed limits (issue 15): the limit binds somewhere, the largest ‖v_ee‖/v_max sampled every 1 ms
+#: (pinocchio getFrameVelocity) is at least 1 − this
+EE_SPEED_BINDS = 1e-4
+#: a user row that restates a built-in limit: the same rows up to rounding, so the same duration on one grid
+#: (measured ≤ 7e-11 relative over the five socp / toppra-lp back ends, arm6 random:1, N = 200)
+USER_ROW_SAME_REL = 1e-9

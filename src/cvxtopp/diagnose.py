@@ -125,6 +125,8 @@ class Diagnosis:
         """A one-line explanation (without the location, which InfeasibleError appends)."""
         who = f"{self.method}/{self.solver} ({self.status}): " if self.method else ""
         joint = f"joint {self.joint + 1}" if self.joint >= 0 else "some joint"
+        if self.limit in ("ee-speed", "user"):  # a row of Problem.constraints, not of a joint
+            joint = "Problem.constraints"
         limit = f"{self.limit} limit" if self.limit else "limits"
         if self.kind == "feasible":
             return f"{who}the solver reports infeasibility, but the diagnosis found an admissible time law"
