@@ -287,6 +287,7 @@ def test_cli_ee_speed_reports_the_peak_ratio(capsys) -> None:
         ("wrist_3_link", "--ee-speed='wrist_3_link': expected FRAME=V"),
         ("wrist_3_link=fast", "--ee-speed='wrist_3_link=fast': must be finite"),
         ("wrist_3_link=-1", "--ee-speed='wrist_3_link=-1': must be > 0"),
+        ("wrist_3_link=1e-300", "--ee-speed='wrist_3_link=1e-300': the speed limit of frame 'wrist_3_link' caps"),
     ],
 )
 def test_cli_ee_speed_errors_name_the_flag(capsys, value: str, words: str) -> None:
@@ -306,3 +307,11 @@ def test_readme_user_row_example_runs_verbatim(tmp_path: Path, monkeypatch, caps
     assert len(ratios) == 2 and all(1 - BINDS <= r <= 1 + tol.CONTINUOUS_LIMIT for r in ratios)
     for line in out.splitlines():  # the README quotes the output
         assert line in text, line
+
+
+def test_an_ee_speed_limit_that_makes_the_duration_infinite_is_refused_before_solving() -> None:
+    robot, path = _arm6()
+    problem = ct.Problem(robot, path, 20, constraints=(ct.CartesianSpeed("wrist_3_link", 1e-300),))
+    with pytest.raises(ct.InvalidInputError) as info:
+        ct.solve(problem)
+    assert info.value.field == "constraints[0].limit" and "more than 1e+100 s" in info.value.reason

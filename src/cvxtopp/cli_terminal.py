@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import signal
 import sys
 import threading
@@ -119,6 +120,10 @@ def in_flag_terms(exc: CvxtoppError, args: argparse.Namespace) -> str:
     if not (isinstance(exc, InvalidInputError) and args.command == "solve"):
         return str(exc)
     mapped = FLAG_OF.get(exc.field)
+    typed_ee = re.fullmatch(r"constraints\[(\d+)\].*", exc.field)
+    if typed_ee and int(typed_ee.group(1)) < len(getattr(args, "ee_speed", None) or ()):  # --ee-speed FRAME=V
+        item = args.ee_speed[int(typed_ee.group(1))]
+        return str(InvalidInputError("--ee-speed", item, exc.reason.replace(f"{exc.field}=", "--ee-speed ")))
     if exc.field == "torque_limits":  # set by --torque-limit, scaled by --torque-scale
         if getattr(args, "torque_limit", None) is not None:
             mapped = ("--torque-limit", True)

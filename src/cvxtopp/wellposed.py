@@ -13,7 +13,9 @@ from the physics of the problem rather than from the solver's numbers:
   least Σ Δ_k / max(ṡ_max,k, ṡ_max,k+1). Viscous friction bounds it about as much: K_v·|q′|·ṡ must fit in
   the torque band τ_upper − τ_lower (an estimate: inertial terms can offset it only briefly). When either
   lower bound exceeds :data:`MAX_DURATION`, or b = ṡ² underflows to 0 on an interval, the duration is not a
-  finite number any solver can reach: ``velocity_limits`` (or ``sd_max``) or ``viscous`` is named.
+  finite number any solver can reach: ``velocity_limits`` (or ``sd_max``) or ``viscous`` is named. An
+  end-effector speed limit of ``Problem.constraints`` bounds ṡ the same way and is named
+  ``constraints[i].limit``.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .constraints import CartesianSpeed, frame_speed
 from .diagnose import hold_at_rest
 from .errors import InvalidInputError
 
@@ -80,6 +83,27 @@ def _duration_bound(delta: np.ndarray, sd_max: np.ndarray) -> float:
         return float(np.sum(np.where(top > 0, delta / np.where(top > 0, top, 1.0), np.inf)))
 
 
+def _check_frame_speed(problem: Problem, delta: np.ndarray) -> None:
+    """The same bound for the end-effector speed limits of ``problem.constraints``, naming the limit."""
+    for i, item in enumerate(problem.constraints):
+        if not isinstance(item, CartesianSpeed):
+            continue
+        speed = frame_speed(problem.robot, item.frame, problem.nodes.q, problem.nodes.dq)
+        with np.errstate(divide="ignore", over="ignore", under="ignore"):
+            sd = np.minimum(np.where(speed > 0, item.limit / np.where(speed > 0, speed, 1.0), np.inf), problem.sd_cap)
+            underflow = bool(np.any((sd[:-1] ** 2 == 0.0) & (sd[1:] ** 2 == 0.0)))
+        t = _duration_bound(delta, sd)
+        if t > MAX_DURATION or underflow:
+            k = int(np.argmin(sd))
+            raise InvalidInputError(
+                f"constraints[{i}].limit",
+                item.limit,
+                f"the speed limit of frame {item.frame!r} caps the path speed at ṡ ≤ {sd[k]:.3g} (path units/s) at"
+                f" s={problem.s[k]:.3g}: the motion would take at least {t:.3g} s, more than {MAX_DURATION:.0e} s"
+                " (the duration is not finite)",
+            )
+
+
 def _check_speed(problem: Problem) -> None:
     robot, dq = problem.robot, np.abs(problem.nodes.dq)
     delta = np.diff(problem.s)
@@ -88,7 +112,9 @@ def _check_speed(problem: Problem) -> None:
         vel = np.where(moving, robot.velocity_limits / np.where(moving, dq, 1.0), np.inf)
     sd_vel = np.minimum(vel.min(axis=1), problem.sd_cap)
     t_vel = _duration_bound(delta, sd_vel)
-    underflow = bool(np.any((problem.b_upper[:-1] == 0.0) & (problem.b_upper[1:] == 0.0)))
+    with np.errstate(under="ignore"):
+        b_vel = sd_vel**2
+    underflow = bool(np.any((b_vel[:-1] == 0.0) & (b_vel[1:] == 0.0)))
     if t_vel > MAX_DURATION or underflow:
         k = int(np.argmin(sd_vel))
         j = int(np.argmin(vel[k]))
@@ -103,6 +129,7 @@ def _check_speed(problem: Problem) -> None:
             f" the motion would take at least {t_vel:.3g} s, more than {MAX_DURATION:.0e} s"
             + (" (ṡ² underflows to 0: the duration is not finite)" if underflow else " (the duration is not finite)"),
         )
+    _check_frame_speed(problem, delta)
     kv = robot.viscous
     if not np.any(kv > 0):
         return
