@@ -117,24 +117,26 @@ def test_user_rows_are_certified_between_grid_points(method: str) -> None:
     # the torque recomputed by pinocchio on the samples keeps the tighter limit
     traj = result.trajectory(dt=1e-3)
     assert np.abs(traj.tau[:, 0]).max() <= limit * (1 + tol.CONTINUOUS_LIMIT)
-    # on one grid (refine=False: the refined grids differ, since the switch detection weighs joint 1's torque
-    # jumps by its own τmax) the certified user row and the certified built-in limit agree
+    # the certified user row and the certified built-in limit agree: the same switches refine the grid (a user
+    # row's jump counts against its scale), the same exchange rounds follow
     tight = robot.with_limits(torque_limits=np.r_[limit, robot.torque_upper[1:]])
-    same_grid = ct.solve(problem, method, refine=False)
-    builtin = ct.solve(ct.Problem(tight, path, 150), method, refine=False)
-    assert same_grid.feasibility == builtin.feasibility == "certified"
-    assert same_grid.duration == pytest.approx(builtin.duration, rel=SAME_ROWS_REL)
+    builtin = ct.solve(ct.Problem(tight, path, 150), method)
+    assert builtin.feasibility == "certified" and np.array_equal(result.s, builtin.s)
+    assert result.duration == pytest.approx(builtin.duration, rel=SAME_ROWS_REL)
 
 
-def test_a_user_row_with_a_root_term_is_solved_like_viscous_friction() -> None:
+@pytest.mark.parametrize("method", ["socp", "toppra-lp"])
+def test_a_user_row_with_a_root_term_equals_the_builtin_viscous_torque_row(method: str) -> None:
+    """H·√b = K_v q′·ṡ: the convex–concave iterations (socp) and linearised passes (toppra-lp) of viscous
+    friction solve the user row exactly as the robot's own torque row with that friction."""
     robot, path = _arm6()
     limit, kv = 0.6 * robot.torque_upper[0], 2.0
     row = ct.UserRows(_torque_row(robot, 0, limit, viscous=kv), "tau1", scale=limit)
-    user = ct.solve(ct.Problem(robot, path, 100, constraints=(row,)), "socp", certify=False)
-    plain = ct.solve(ct.Problem(robot, path, 100, constraints=(dataclasses.replace(row, function=_torque_row(
-        robot, 0, limit)),)), "socp", certify=False)  # fmt: skip
-    assert user.duration > plain.duration
-    assert user.friction_iterations >= 2  # the convex–concave iterations ran
+    tight = robot.with_limits(torque_limits=np.r_[limit, robot.torque_upper[1:]], viscous=np.r_[kv, np.zeros(5)])
+    user = ct.solve(ct.Problem(robot, path, 100, constraints=(row,)), method, certify=False)
+    builtin = ct.solve(ct.Problem(tight, path, 100), method, certify=False)
+    assert user.friction_iterations >= 2  # the iterations ran
+    assert user.duration == pytest.approx(builtin.duration, rel=SAME_ROWS_REL)
     assert ct.evaluate(user).grid_violation <= tol.GRID_VIOLATION
 
 
@@ -304,9 +306,9 @@ def test_readme_user_row_example_runs_verbatim(tmp_path: Path, monkeypatch, caps
     out = capsys.readouterr().out
     assert "certified" in out
     ratios = [float(v) for v in re.findall(r"= (\d\.\d+)$", out, flags=re.M)]
-    assert len(ratios) == 2 and all(1 - BINDS <= r <= 1 + tol.CONTINUOUS_LIMIT for r in ratios)
+    assert len(ratios) == 2 and all(abs(r - 1) <= BINDS for r in ratios)  # both limits bind (printed to 4 places)
     for line in out.splitlines():  # the README quotes the output
-        assert line in text, line
+        assert f"`{line}`" in text, line
 
 
 def test_an_ee_speed_limit_that_makes_the_duration_infinite_is_refused_before_solving() -> None:

@@ -179,14 +179,19 @@ def refined_grid(problem: Problem, profile: Profile) -> np.ndarray | None:
     With one s̈ per interval, an interval that holds a switch must keep its rows at both ends with one a_k,
     and the duration pays for it to first order in Δ (T − T* is proportional to Δ). Splitting
     the REFINE_WIDTH intervals on either side of each switch (a node where some joint's torque jumps by more
-    than SWITCH_JUMP·τmax) and of the path's ends into REFINE_FACTOR pieces buys most of that back for a few
-    per cent more intervals.
+    than SWITCH_JUMP·τmax, or a user row of ``problem.constraints`` by more than SWITCH_JUMP of its scale) and of
+    the path's ends into REFINE_FACTOR pieces buys most of that back for a few per cent more intervals.
     """
     a = profile.a
     N = a.shape[0]
     if N < 2:
         return None
     jump = (np.abs(problem.nodes.m[1:-1] * np.diff(a)[:, None]) / problem.robot.torque_scale).max(axis=1)
+    n_user = sum(1 for kind, _ in problem.channels if kind == "user")
+    user = [c for c, kind in enumerate(problem.rows.kind) if kind == "user"][:n_user]
+    if user:  # a user row's jump at its point k (the scheme's own point, the first block of rows)
+        F = problem.rows.F[1:, user]
+        jump = np.maximum(jump, np.abs(F * np.diff(a)[:, None]).max(axis=1))
     nodes = 1 + np.flatnonzero(jump > SWITCH_JUMP)
     mark = np.zeros(N, dtype=bool)
     for k in nodes:
