@@ -44,6 +44,7 @@ PLACE = {
     "cvxtopp.bench.writing": "bench",
     "cvxtopp.cli": "cli",
     "cvxtopp.cli_terminal": "cli",
+    "cvxtopp.cli_problem": "cli",
 }
 
 
