@@ -10,9 +10,11 @@ certificate (:mod:`cvxtopp.certify`, :mod:`cvxtopp.feasibility`).
   interior points. J_v is the linear part of the frame Jacobian in the ``LOCAL_WORLD_ALIGNED`` frame (the
   velocity of the frame's origin in world axes).
 * :class:`UserRows`: a callable of (s, q, q′, q″) returning rows lo ≤ F·a + G·b + H·√b ≤ hi at each point (a = s̈,
-  b = ṡ² there). This is toppra's ``SecondOrderConstraint`` (Pham & Pham 2018, eq. 2: a(s)s̈ + b(s)ṡ² + c(s) = w,
-  F(q)·w ≤ g(q)) in cvxtopp's terms: F ← F_t·a(s), G ← F_t·b(s), H ← 0 (H carries a √b term, e.g. viscous
-  friction K_v q′√b, which toppra calls a custom term only when it is independent of ṡ), lo ← −∞, hi ← g − F_t·c(s).
+  b = ṡ² there). This is toppra's ``SecondOrderConstraint`` (the second-order constraints of Pham & Pham 2018,
+  "A new approach to time-optimal path parameterization based on reachability analysis", IEEE T-RO: toppra
+  writes a(s)s̈ + b(s)ṡ² + c(s) = w with F_t(q)·w ≤ g(q)) in cvxtopp's terms: F ← F_t·a(s), G ← F_t·b(s),
+  lo ← −∞, hi ← g − F_t·c(s), H ← 0. toppra has no √b term; cvxtopp's H carries one (e.g. viscous friction
+  K_v q′·ṡ = K_v q′·√b), solved by the convex–concave iterations of viscous friction.
 """
 
 from __future__ import annotations

@@ -73,7 +73,8 @@ class Problem:
     constraints : tuple of CartesianSpeed / UserRows
         Limits beyond the joint limits (:mod:`cvxtopp.constraints`): the end-effector speed of a frame (part of
         ``b_upper`` at the grid points, a row inside the intervals) and user rows (rows at every constraint point
-        and inside the intervals). Each is a limit channel of its own (:attr:`channels`). None by default.
+        and inside the intervals). Each row is a limit channel of its own (:attr:`channels`; ``extra_columns``
+        holds the (constraint index, row) of each). None by default.
     """
 
     robot: Robot

@@ -53,7 +53,7 @@ class ConstraintRows:
         Coefficient of a inside the square root [path units]: the row's b(s) = b̂ + E·a at its own point
         (0 for rows at the scheme's constraint point; empty (0, 0) means all zero).
     scale : ndarray, shape (r,)
-        The limit each row was divided by (τmax_j or α_j).
+        The limit each row was divided by (τmax_j, α_j, v_j, a frame's v_max or a user row's scale).
     kind : tuple of str, length r
         ``"torque"``, ``"acceleration"``, ``"velocity"``, ``"ee-speed"`` or ``"user"`` for each row;
         ``"interior"`` for the columns of interior points, which hold rows of any channel (joint −1).
