@@ -317,3 +317,49 @@ def test_an_ee_speed_limit_that_makes_the_duration_infinite_is_refused_before_so
     with pytest.raises(ct.InvalidInputError) as info:
         ct.solve(problem)
     assert info.value.field == "constraints[0].limit" and "more than 1e+100 s" in info.value.reason
+
+
+def _toppra_as_user_rows(robot: ct.Robot, F_t: np.ndarray, g_t: np.ndarray) -> ct.UserRows:
+    """toppra's SecondOrderConstraint (inverse dynamics w, F_t·w ≤ g_t) as cvxtopp rows, by the documented map:
+    F ← F_t·a(s), G ← F_t·b(s), lo ← −inf, hi ← g_t − F_t·c(s), with toppra's a, b, c from inverse dynamics."""
+
+    def rows(s, q, dq, ddq):
+        zero = np.zeros_like(q)
+        c = robot.inverse_dynamics(q, zero, zero)
+        a = robot.inverse_dynamics(q, zero, dq) - c
+        b = robot.inverse_dynamics(q, dq, ddq) - c
+        hi = g_t[None, :] - c @ F_t.T
+        return a @ F_t.T, b @ F_t.T, np.full_like(hi, -np.inf), hi
+
+    return ct.UserRows(rows, "toppra", scale=float(np.abs(g_t).max()))
+
+
+@pytest.mark.parametrize("scheme", ["collocation", "interpolation"])
+def test_user_rows_match_toppras_second_order_constraint(scheme: str) -> None:
+    """Optional oracle: the same constraint given to toppra as a SecondOrderConstraint and to cvxtopp as user
+    rows (joint 1's torque within ±60 % of its limit, besides the torque limits) gives the same duration. On a
+    path where neither greedy pass stalls (random:4; where they stall, the stopping point is sensitive to the
+    stage solver: 2–5e-6 on random:1 and random:3 in collocation), measured 7e-8 in both schemes."""
+    toppra = pytest.importorskip("toppra")
+    from cvxtopp.bench.peers import TOPPRA_SCHEMES, seidel_duration, torque_constraint
+
+    toppra.setup_logging("WARNING")
+    robot, path = ct.Robot.arm6().with_limits(velocity_limits=None), ct.JointPath.random_waypoints(6, seed=4)
+    limit = 0.6 * robot.torque_upper[0]
+    F_t = np.zeros((2, robot.dof))
+    F_t[0, 0], F_t[1, 0] = 1.0, -1.0
+    g_t = np.array([limit, limit])
+    model, data = robot.model, robot.model.createData()
+    second_order = toppra.constraint.SecondOrderConstraint(
+        lambda q, v, a: pin.rnea(model, data, np.asarray(q, float), np.asarray(v, float), np.asarray(a, float)),
+        lambda q: F_t,
+        lambda q: g_t,
+        robot.dof,
+        discretization_scheme=getattr(toppra.constraint.DiscretizationType, TOPPRA_SCHEMES[scheme]),
+    )
+    problem = ct.Problem(robot, path, 300, scheme=scheme, constraints=(_toppra_as_user_rows(robot, F_t, g_t),))
+    reference = seidel_duration([torque_constraint(robot, scheme=scheme), second_order], path, problem.s)
+    ours = ct.solve(problem, "toppra-lp", certify=False, reachable=False, trim=False)
+    assert abs(ours.duration / reference - 1) <= tol.ORACLE_DURATION_REL
+    unconstrained = seidel_duration([torque_constraint(robot, scheme=scheme)], path, problem.s)
+    assert reference > unconstrained * (1 + 1e-3)  # the second-order constraint binds
