@@ -32,10 +32,13 @@ PLACE = {
     "cvxtopp.trajectory": "robot/path",
     "cvxtopp.diagnose": "robot/path",
     "cvxtopp.dynamics": "dynamics",
+    "cvxtopp.constraints": "dynamics",
     "cvxtopp.feasibility": "dynamics",
     "cvxtopp.result": "dynamics",
     "cvxtopp.metrics": "dynamics",
     "cvxtopp.problem": "problem",
+    "cvxtopp.rows": "problem",
+    "cvxtopp.memory": "problem",
     "cvxtopp.scaling": "problem",
     "cvxtopp.certify": "problem",
     "cvxtopp.wellposed": "problem",
@@ -46,6 +49,7 @@ PLACE = {
     "cvxtopp.bench.writing": "bench",
     "cvxtopp.cli": "cli",
     "cvxtopp.cli_terminal": "cli",
+    "cvxtopp.cli_problem": "cli",
 }
 
 
@@ -181,7 +185,7 @@ def test_the_contract_catches_an_upward_import_and_a_cycle(deps) -> None:
     doctored = {**deps, "cvxtopp.problem": deps["cvxtopp.problem"] | found}
     assert upward(doctored) == ["cvxtopp.problem (problem) imports cvxtopp.formulations.socp (formulations)"]
     looped = {**deps, "cvxtopp.dynamics": deps["cvxtopp.dynamics"] | {"cvxtopp.problem"}}
-    assert ["cvxtopp.dynamics", "cvxtopp.problem"] in cycles(looped)
+    assert any({"cvxtopp.dynamics", "cvxtopp.problem"} <= set(cycle) for cycle in cycles(looped))
     lazy = "def f():\n    from ..bench import runner\n"
     assert imports("cvxtopp.smoothing.bezier", lazy, set(deps), False) == {"cvxtopp.bench.runner"}
     typed = "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from .api import solve\n"

@@ -8,7 +8,7 @@ Hettich & Kortanek, "Semi-infinite programming", SIAM Review 1993, §7 on exchan
 :func:`certified_solve` solves the problem (``interpolation``: rows at both ends of each interval), runs the
 independent dense check (:func:`cvxtopp.feasibility.dense_check`, RNEA), adds rows at the worst point of every
 (interval, channel) whose excess is above :data:`ADD_LIMIT` and spread over it (:func:`exchange_points`,
-:class:`cvxtopp.problem.InteriorPoints`), and solves again, until the check finds no excess above
+:class:`cvxtopp.rows.InteriorPoints`), and solves again, until the check finds no excess above
 :data:`~cvxtopp.feasibility.CONTINUOUS_LIMIT` or :data:`MAX_ROUNDS` rounds have run. After the first solve the
 grid is refined around the switches of s̈ (:func:`refined_grid`). On one grid each round's problem contains
 the previous one's rows, so an optimiser's duration never falls from round to round.
@@ -94,10 +94,11 @@ def checked(result: Result) -> Result:
 
 
 def _worst(problem: Problem, check: ContinuousCheck) -> str:
-    """ "the <kind> limit of joint j is exceeded by x (relative) at s=…": where ``check`` found its worst excess."""
-    k, theta, (kind, joint) = check.where_worst()
+    """ "the <kind> limit of joint j (or another channel's label) is exceeded by x (relative) at s=…": where
+    ``check`` found its worst excess."""
+    k, theta, channel = check.where_worst()
     s = problem.s[k] + theta * (problem.s[k + 1] - problem.s[k])
-    return f"the {kind} limit of joint {joint + 1} is exceeded by {check.worst:.3g} (relative) at s={s:.6g}"
+    return f"the {problem.channel_label(channel)} is exceeded by {check.worst:.3g} (relative) at s={s:.6g}"
 
 
 def exchange_points(check: ContinuousCheck) -> InteriorPoints:
@@ -178,14 +179,19 @@ def refined_grid(problem: Problem, profile: Profile) -> np.ndarray | None:
     With one s̈ per interval, an interval that holds a switch must keep its rows at both ends with one a_k,
     and the duration pays for it to first order in Δ (T − T* is proportional to Δ). Splitting
     the REFINE_WIDTH intervals on either side of each switch (a node where some joint's torque jumps by more
-    than SWITCH_JUMP·τmax) and of the path's ends into REFINE_FACTOR pieces buys most of that back for a few
-    per cent more intervals.
+    than SWITCH_JUMP·τmax, or a user row of ``problem.constraints`` by more than SWITCH_JUMP of its scale) and of
+    the path's ends into REFINE_FACTOR pieces buys most of that back for a few per cent more intervals.
     """
     a = profile.a
     N = a.shape[0]
     if N < 2:
         return None
     jump = (np.abs(problem.nodes.m[1:-1] * np.diff(a)[:, None]) / problem.robot.torque_scale).max(axis=1)
+    n_user = sum(1 for kind, _ in problem.channels if kind == "user")
+    user = [c for c, kind in enumerate(problem.rows.kind) if kind == "user"][:n_user]
+    if user:  # a user row's jump at its point k (the scheme's own point, the first block of rows)
+        F = problem.rows.F[1:, user]
+        jump = np.maximum(jump, np.abs(F * np.diff(a)[:, None]).max(axis=1))
     nodes = 1 + np.flatnonzero(jump > SWITCH_JUMP)
     mark = np.zeros(N, dtype=bool)
     for k in nodes:

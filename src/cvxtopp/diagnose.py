@@ -133,6 +133,8 @@ class Diagnosis:
         """A one-line explanation (without the location, which InfeasibleError appends)."""
         who = f"{self.method}/{self.solver} ({self.status}): " if self.method else ""
         joint = f"joint {self.joint + 1}" if self.joint >= 0 else "some joint"
+        if self.limit in ("ee-speed", "user"):  # a row of Problem.constraints, not of a joint
+            joint = "Problem.constraints"
         limit = f"{self.limit} limit" if self.limit else "limits"
         if self.kind == "feasible":
             return f"{who}the solver reports infeasibility, but the diagnosis found an admissible time law"
@@ -269,15 +271,18 @@ class _Stages:
 
 
 def _interior_channel(problem: Problem, k: int, column: int) -> tuple[int, str]:
-    """(joint, limit kind) of the interior point in column ``column`` of stage k (Problem._interior_rows ranks
-    the points of a stage by channel, then θ)."""
+    """(joint, limit kind) of the interior point in column ``column`` of stage k (:func:`cvxtopp.rows.interior_rows`
+    ranks the points of a stage by channel, then θ); joint −1 for the channels of ``Problem.constraints``."""
     pts = problem.interior
     mine = np.flatnonzero(pts.stage == k)
     mine = mine[np.lexsort((pts.theta[mine], pts.channel[mine]))]
     if not 0 <= column < mine.size:
         return -1, ""
-    kind, joint = problem.channels[int(pts.channel[mine[column]])]
-    return joint, kind
+    channels = problem.channels
+    c = int(pts.channel[mine[column]])
+    kind, index = channels[c]
+    joint_channel = c < len(channels) - len(problem.extra_columns)  # the constraints' channels come last
+    return (index if joint_channel else -1), kind
 
 
 def _velocity_joint(problem: Problem, index: int) -> int:
