@@ -32,6 +32,7 @@ PLACE = {
     "cvxtopp.metrics": "dynamics",
     "cvxtopp.problem": "problem",
     "cvxtopp.scaling": "problem",
+    "cvxtopp.objectives": "problem",
     "cvxtopp.certify": "problem",
     "cvxtopp.wellposed": "problem",
     "cvxtopp.formulations": "formulations",

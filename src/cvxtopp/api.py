@@ -11,9 +11,10 @@ import numpy as np
 
 from .certify import certified_solve, checked
 from .errors import InvalidInputError
-from .formulations import SolverSettings, available_methods, get_method
+from .formulations import SocpOptions, SolverSettings, available_methods, get_method
 from .formulations.base import InaccurateWarning
 from .metrics import grid_violation, worst_grid_violation
+from .objectives import Objective, evaluate_objective
 from .problem import Problem
 from .result import Result
 from .wellposed import check_magnitudes
@@ -70,7 +71,9 @@ def solve(
         discretisation costs there; the Result is then on that non-uniform grid (``result.s``,
         ``result.problem``).
     **option_values
-        Method options by name, e.g. ``max_jump=0.05`` for smooth-socp or ``reachable=True`` for toppra-lp.
+        Method options by name, e.g. ``max_jump=0.05`` for smooth-socp, ``reachable=True`` for toppra-lp, or
+        ``objective="time+0.1*thermal"`` for socp and smooth-socp (:mod:`cvxtopp.objectives`; a method that
+        minimises time only refuses any other objective).
 
     Raises
     ------
@@ -103,15 +106,22 @@ def solve(
     opts = spec.make_options(options, values=option_values)
     solver_settings = spec.make_settings(settings, solver)
     check_magnitudes(problem)  # a limit that makes the problem meaningless is named before any solver runs
-
-    def run(p: Problem) -> Result:
-        return solve_normalised(p, lambda q: spec.run(q, solver, opts, solver_settings))
-
+    goal = opts.goal if isinstance(opts, SocpOptions) else Objective()
     if certify is None:
         certify = problem.scheme == "interpolation"
+    if goal.grid_bound and certify and refine:
+        raise InvalidInputError(
+            "refine", refine, f"the objective {goal.label!r} has coefficients on the given grid: pass refine=False"
+        )
+
+    def run(p: Problem) -> Result:
+        return solve_normalised(p, lambda q: spec.run(q, solver, opts, solver_settings), rescale=goal.scale_free)
+
     result = certified_solve(problem, run, refine=refine) if certify else checked(run(problem))
     violation = grid_violation(result.problem, result.profile)
     result = replace(result, grid_violation=violation)
+    if not result.objective.terms:  # a time-only method: its objective is the duration
+        result = replace(result, objective=evaluate_objective(goal, result.problem, result.profile))
     if violation > GRID_VIOLATION_LIMIT:
         _raise_if_infeasible(result, violation)
         msg = f"{result.method}/{result.solver}: {inaccuracy(result)}; {remedy(result)}"

@@ -23,7 +23,17 @@ if TYPE_CHECKING:
     from .problem import Problem
     from .trajectory import Trajectory
 
-__all__ = ["Profile", "Timings", "Result", "interval_times", "profile_duration", "STATUSES", "FEASIBILITY"]
+__all__ = [
+    "Profile",
+    "Timings",
+    "Result",
+    "ObjectiveValue",
+    "TermValue",
+    "interval_times",
+    "profile_duration",
+    "STATUSES",
+    "FEASIBILITY",
+]
 
 #: ``optimal``: solved to the solver's tolerance; ``inaccurate``: the solver said "almost solved" /
 #: "optimal inaccurate" — usable with care, flagged everywhere.
@@ -121,6 +131,51 @@ class Timings:
         return self.coefficients_s + self.build_s + self.solve_s + self.smoothing_s + self.check_s
 
 
+@dataclass(frozen=True)
+class TermValue:
+    """One term of an objective at a profile.
+
+    Attributes
+    ----------
+    name : str
+        The term (``"time"``, ``"thermal"``, ``"tv"``, ``"linear"``, a user term's name).
+    weight : float
+        Its weight in the objective.
+    value : float
+        Its unweighted value, in ``unit``.
+    unit : str
+        ``"s"`` for time, ``"N²·m²·s"`` for thermal energy, ``"N·m"`` for torque variation.
+    """
+
+    name: str
+    weight: float
+    value: float
+    unit: str
+
+
+@dataclass(frozen=True)
+class ObjectiveValue:
+    """The objective a result minimised, and its value at the result's profile (:mod:`cvxtopp.objectives`).
+
+    Attributes
+    ----------
+    label : str
+        The objective as a string (``"time"``, ``"time+0.1*thermal"``).
+    value : float
+        Σ weight·term value; NaN when not evaluated (a smoothed profile, a peer's result).
+    terms : tuple of TermValue
+        Each term's unweighted value.
+    """
+
+    label: str = "time"
+    value: float = float("nan")
+    terms: tuple[TermValue, ...] = ()
+
+    def term(self, name: str) -> float:
+        """The unweighted value of the term ``name``; NaN when the objective has no such term."""
+        return next((t.value for t in self.terms if t.name == name), float("nan"))
+
+
 @dataclass(frozen=True, eq=False)
 class Result:
     """What a formulation (or a smoother) returns.
@@ -185,6 +240,9 @@ class Result:
     jumps_resolved : int
         Spans the smoother re-solved locally after the switches (step 6) for torque jumps left there, e.g. at a
         kink of s̈.
+    objective : ObjectiveValue
+        The objective minimised and its value (and each term's) at the profile; :func:`cvxtopp.solve` evaluates
+        it for every method (time for the time-only ones), a smoothed profile's is not evaluated (NaN).
     """
 
     problem: Problem
@@ -215,6 +273,7 @@ class Result:
     switches_curved: int = 0
     switches_resolved: int = 0
     jumps_resolved: int = 0
+    objective: ObjectiveValue = field(default_factory=ObjectiveValue)
 
     def __post_init__(self) -> None:
         if self.status not in STATUSES:
@@ -253,6 +312,7 @@ class Result:
             "continuous_excess": float("nan"),
             "exchange_rounds": 0,
             "grid_violation": float("nan"),
+            "objective": ObjectiveValue(label=self.objective.label),
         }
         return replace(self, profile=profile, **{**unchecked, **changes})  # type: ignore[arg-type]  # fields by name
 

@@ -130,7 +130,7 @@ def _scale_sets(sets: np.ndarray, factor: float) -> np.ndarray:
     return sets * factor if sets.size else sets
 
 
-def solve_normalised(problem: Problem, run: Callable[[Problem], Result]) -> Result:
+def solve_normalised(problem: Problem, run: Callable[[Problem], Result], rescale: bool = True) -> Result:
     """Run ``run`` on ``problem``, on a normalised path coordinate when that is better conditioned.
 
     Parameters
@@ -138,8 +138,9 @@ def solve_normalised(problem: Problem, run: Callable[[Problem], Result]) -> Resu
     problem : Problem
         The caller's problem; the returned Result refers to it.
     run : callable
-        ``run(problem) -> Result`` (a registered method with its options; every option of the shipped methods
-        is scale-free).
+        ``run(problem) -> Result`` (a registered method with its options).
+    rescale : bool
+        False: solve ``problem`` as given (an objective written in the caller's s, :mod:`cvxtopp.objectives`).
 
     Returns
     -------
@@ -151,7 +152,7 @@ def solve_normalised(problem: Problem, run: Callable[[Problem], Result]) -> Resu
     InfeasibleError
         With the grid index and joint of the rescaled solve and s in the caller's units.
     """
-    lam = normalising_factor(problem)
+    lam = normalising_factor(problem) if rescale else 1.0
     if lam == 1.0:
         return flag_stalls(run(problem))
     scaled = rescaled_problem(problem, lam)

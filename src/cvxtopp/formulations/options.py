@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Literal, TypeVar
 
 from ..errors import InvalidInputError
+from ..objectives import Objective, ObjectiveLike, as_objective
 
 if TYPE_CHECKING:
     from _typeshed import DataclassInstance
@@ -60,15 +61,26 @@ class SocpOptions:
         The convex–concave iterations for viscous friction stop when the duration changes by ≤ this, relative.
     ccp_max_iter : int
         At most this many convex–concave iterations.
+    objective : Objective, a term or str
+        What to minimise (:mod:`cvxtopp.objectives`): ``"time"`` (the default), ``"time+0.1*thermal"``,
+        ``Time() + 0.5 * TorqueVariation()``, a :class:`~cvxtopp.objectives.UserObjective`; stored as an
+        :class:`~cvxtopp.objectives.Objective` (:attr:`goal`).
     """
 
     ccp_tol: float = 1e-9
     ccp_max_iter: int = 50
+    objective: ObjectiveLike = "time"
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "objective", as_objective(self.objective))
         _positive("ccp_tol", self.ccp_tol)
         if self.ccp_max_iter < 1:
             raise InvalidInputError("ccp_max_iter", self.ccp_max_iter, "must be ≥ 1")
+
+    @property
+    def goal(self) -> Objective:
+        """The objective as an :class:`~cvxtopp.objectives.Objective`."""
+        return as_objective(self.objective)
 
 
 @dataclass(frozen=True)

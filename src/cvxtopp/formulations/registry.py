@@ -7,7 +7,7 @@ the bench and ``cvxtopp methods`` read a method's :class:`Capabilities` instead 
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass, fields
 from typing import TYPE_CHECKING, Any
 
 from ..errors import InvalidInputError
@@ -110,16 +110,40 @@ class MethodSpec:
         """The options from an instance, a mapping or None, with ``values`` by name on top; ``fastest`` turns the
         optional sets off where neither ``given`` nor ``values`` sets them."""
         what = f"option of {self.name}"
+        given, values = self._check_objective(given, values)
         if not fastest and not values:
             return parse(self.options, given, what)
         if isinstance(given, self.options):
-            base = asdict(given)
+            base = {f.name: getattr(given, f.name) for f in fields(given)}
         elif given is None or isinstance(given, Mapping):
             base = dict(given or {})
         else:
             raise InvalidInputError("options", given, f"expected {self.options.__name__} or a mapping")
         off = {name: False for name in self.capabilities.optional_sets} if fastest else {}
         return parse(self.options, {**off, **base, **(values or {})}, what)
+
+    def _check_objective(
+        self, given: object, values: Mapping[str, object] | None
+    ) -> tuple[object, Mapping[str, object] | None]:
+        """(given, values) without an ``objective`` of time for a method that minimises time only (it needs no
+        option for that); a non-time objective for such a method is refused, naming the option."""
+        if "objective" in self.option_names():
+            return given, values
+        asked = dict(values or {}).get("objective", given.get("objective") if isinstance(given, Mapping) else None)
+        if asked is None:
+            return given, values
+        from ..objectives import as_objective
+
+        if as_objective(asked).time_only:
+            if isinstance(given, Mapping):
+                given = {k: v for k, v in given.items() if k != "objective"}
+            return given, {k: v for k, v in (values or {}).items() if k != "objective"}
+        able = [name for name, spec in methods().items() if len(spec.capabilities.objectives) > 1]
+        raise InvalidInputError(
+            "objective",
+            asked if isinstance(asked, str) else as_objective(asked).label,
+            f"{self.name} minimises time only; the methods with other objectives: {', '.join(able)}",
+        )
 
     def make_settings(self, given: SolverSettings | Mapping[str, object] | None, solver: str | None) -> SolverSettings:
         """The solver settings from an instance, a mapping or None, checked against ``solver``."""

@@ -21,7 +21,7 @@ from ..result import Result
 from .base import conic_solvers
 from .options import SmoothSocpOptions, SolverSettings
 from .registry import Capabilities, MethodSpec, register
-from .socp import run_socp
+from .socp import OBJECTIVES, run_socp
 
 __all__ = ["solve_smooth_socp", "METHOD", "SPEC"]
 
@@ -63,7 +63,10 @@ SPEC = register(
         run=solve_smooth_socp,
         options=SmoothSocpOptions,
         capabilities=Capabilities(
-            limits=("torque", "velocity", "acceleration", "torque_jump"), requires=("max_jump",), global_optimum=True
+            limits=("torque", "velocity", "acceleration", "torque_jump"),
+            objectives=OBJECTIVES,
+            requires=("max_jump",),
+            global_optimum=True,
         ),
         solvers=lambda: tuple(conic_solvers()),
     )

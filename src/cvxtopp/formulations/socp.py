@@ -29,8 +29,9 @@ import numpy as np
 
 from ..diagnose import infeasible_error
 from ..errors import InfeasibleError, SolverError
+from ..objectives import Objective, evaluate_objective
 from ..problem import Problem
-from ..result import Profile, Result, Timings
+from ..result import ObjectiveValue, Profile, Result, Timings
 from .base import SolveOutcome, check_outcome, conic_solvers, resolve_solver
 from .ccp import Iterate, convex_concave
 from .options import SocpOptions, SolverSettings
@@ -43,14 +44,18 @@ if TYPE_CHECKING:  # the backends (and CVXPY) are imported when a model is built
 
 log = logging.getLogger(__name__)
 
-__all__ = ["solve_socp", "run_socp", "SocpModel", "SPEC"]
+__all__ = ["solve_socp", "run_socp", "SocpModel", "SPEC", "OBJECTIVES"]
+
+#: the objective terms the SOCP minimises (``socp`` and ``smooth-socp``; :mod:`cvxtopp.objectives`)
+OBJECTIVES = ("time", "thermal", "tv", "linear", "user")
 
 
 class SocpModel:
     """The SOCP of one Problem on its backend, built once, and the convex–concave loop for viscous friction.
 
-    The backend is :class:`~.socp_direct.DirectClarabelSocp` for Clarabel on linear rows without jump rows
-    (unless ``settings.socp_backend`` is ``"cvxpy"``), else the CVXPY model :class:`~.socp_model.CvxpySocp`.
+    The backend is :class:`~.socp_direct.DirectClarabelSocp` for Clarabel on linear rows without jump rows and
+    with the time objective (unless ``settings.socp_backend`` is ``"cvxpy"``), else the CVXPY model
+    :class:`~.socp_model.CvxpySocp`, which minimises any :class:`~cvxtopp.objectives.Objective`.
 
     Parameters
     ----------
@@ -60,6 +65,8 @@ class SocpModel:
     max_jump : float or None
         The torque-jump bound of ``smooth-socp`` (CVXPY backend).
     settings : SolverSettings
+    objective : Objective
+        What to minimise (default: the duration).
     """
 
     def __init__(
@@ -69,8 +76,10 @@ class SocpModel:
         *,
         max_jump: float | None = None,
         settings: SolverSettings | None = None,
+        objective: Objective | None = None,
     ) -> None:
         self.problem = problem
+        self.objective = objective if objective is not None else Objective()
         self.solver = solver
         self.settings = settings if settings is not None else SolverSettings()
         self.polish_moves: list[float] = []
@@ -81,6 +90,7 @@ class SocpModel:
             and solver == "CLARABEL"
             and max_jump is None
             and not problem.rows.has_sqrt
+            and self.objective.time_only
         )
         from .socp_direct import DirectClarabelSocp
         from .socp_model import CvxpySocp
@@ -94,7 +104,9 @@ class SocpModel:
             self.build_time_s = time.perf_counter() - t0
             self.alpha = None
         else:
-            self.backend = CvxpySocp(problem, solver, max_jump=max_jump, options=self.settings.solver_options)
+            self.backend = CvxpySocp(
+                problem, solver, max_jump=max_jump, options=self.settings.solver_options, objective=self.objective
+            )
             self.build_time_s = self.backend.build_time_s
             self.alpha = self.backend.alpha
         self.b = self.backend.b
@@ -122,12 +134,26 @@ class SocpModel:
             log.warning("%s: the solver's profile was too far from feasible to polish", method)
         return b, outcome
 
+    def value(self, profile: Profile) -> ObjectiveValue:
+        """The objective (and each term) at ``profile``."""
+        from .socp_model import CvxpySocp
+
+        if isinstance(self.backend, CvxpySocp):
+            return self.backend.goal.value(self.problem, profile)
+        return evaluate_objective(self.objective, self.problem, profile)
+
+    def score(self, b: np.ndarray) -> float:
+        """What the friction loop compares: the duration of ``b``, or the objective's value when it is not time."""
+        profile = Profile.from_b(self.problem.s, b)
+        return profile.duration if self.objective.time_only else self.value(profile).value
+
     def run(
         self, method: str, *, ccp_tol: float = 1e-9, ccp_max_iter: int = 50
     ) -> tuple[Profile, str, str, int, float, tuple[float, ...], tuple[str, ...]]:
         """Solve (with the convex–concave loop of :mod:`.ccp` when the rows have viscous terms).
 
-        Returns (profile, status, solver_status, iterations, solve_time_s, history, notes).
+        Returns (profile, status, solver_status, iterations, solve_time_s, history, notes); ``history`` holds
+        each friction iterate's duration, or its objective value when the objective is not time.
         """
         problem = self.problem
         if self.alpha is None:
@@ -145,7 +171,9 @@ class SocpModel:
         # coefficients zeroed: no second pinocchio pass in a formulation)
         start = copy.copy(problem)
         object.__setattr__(start, "rows", dataclasses.replace(problem.rows, H=np.zeros_like(problem.rows.H)))
-        b_bar, first = SocpModel(start, self.solver, settings=self.settings).solve_once(method)
+        b_bar, first = SocpModel(start, self.solver, settings=self.settings, objective=self.objective).solve_once(
+            method
+        )
         seconds, iterations, inaccurate, last = first.seconds, first.iterations, False, first
 
         def step(point: np.ndarray) -> Iterate[np.ndarray]:
@@ -159,7 +187,7 @@ class SocpModel:
             iterations += out.iterations
             inaccurate = inaccurate or out.inaccurate
             last = out
-            return Iterate(b, Profile.from_b(problem.s, b).duration, b)
+            return Iterate(b, self.score(b), b)
 
         ccp = convex_concave(b_bar, step, tol=ccp_tol, max_iter=ccp_max_iter)
         self.ccp_stop, self.ccp_lowered = ccp.stop, ccp.lowered
@@ -186,7 +214,8 @@ def run_socp(
 ) -> Result:
     """Solve ``problem`` as one SOCP (``max_jump``: the torque-jump rows of smooth-socp), as ``method``."""
     name = resolve_solver(solver, needs_soc=True)
-    model = SocpModel(problem, name, max_jump=max_jump, settings=settings)
+    objective = options.goal
+    model = SocpModel(problem, name, max_jump=max_jump, settings=settings, objective=objective)
     profile, status, raw, iters, t_solve, history, notes = model.run(
         method, ccp_tol=options.ccp_tol, ccp_max_iter=options.ccp_max_iter
     )
@@ -195,7 +224,11 @@ def run_socp(
         notes = (*notes, "feasibility polish impossible: the solver's profile is too far from feasible")
     elif moved > 1e-9:
         notes = (*notes, f"feasibility polish moved b by up to {moved:.2g} (relative to max b)")
-    out: dict[str, object] = {"scheme": problem.scheme, "solver_options": dict(settings.solver_options)}
+    out: dict[str, object] = {
+        "scheme": problem.scheme,
+        "solver_options": dict(settings.solver_options),
+        "objective": objective.label,
+    }
     if max_jump is not None:
         out["max_jump"] = max_jump
     spans, gap = 0, float("nan")
@@ -220,6 +253,7 @@ def run_socp(
         friction_lowered=model.ccp_lowered,
         split_spans=spans,
         split_gap=gap,
+        objective=model.value(profile),
     )
 
 
@@ -232,7 +266,8 @@ def solve_socp(problem: Problem, solver: str | None, options: SocpOptions, setti
     solver : str, optional
         Any installed CVXPY conic solver (default ``"CLARABEL"``).
     options : SocpOptions
-        The convex–concave iterations for viscous friction.
+        The objective (:mod:`cvxtopp.objectives`; the direct Clarabel assembly for time, the CVXPY model for any
+        other) and the convex–concave iterations for viscous friction.
     settings : SolverSettings
     """
     return run_socp(problem, "socp", solver, options, settings)
@@ -244,7 +279,7 @@ SPEC = register(
         description="Verscheure's SOCP in b = ṡ² (global optimum on the grid)",
         run=solve_socp,
         options=SocpOptions,
-        capabilities=Capabilities(global_optimum=True),
+        capabilities=Capabilities(objectives=OBJECTIVES, global_optimum=True),
         solvers=lambda: tuple(conic_solvers()),
     )
 )

@@ -17,8 +17,10 @@ import cvxpy as cp
 import numpy as np
 import scipy.sparse as sp
 
+from ..objectives import Objective
 from ..problem import Problem
 from .base import CvxpySolve, SolveOutcome
+from .socp_objective import ObjectiveModel
 
 __all__ = ["CvxpySocp", "row_matrices"]
 
@@ -69,6 +71,9 @@ class CvxpySocp:
         Passed to the solver.
     fixed : mapping of int to float, optional
         b fixed at these grid nodes (a window re-solved between fixed ends, as the smoother does).
+    objective : Objective, optional
+        What to minimise (:mod:`cvxtopp.objectives`, built by :class:`~.socp_objective.ObjectiveModel`); default
+        the duration Σ 2Δ_k d_k.
 
     Attributes
     ----------
@@ -76,6 +81,8 @@ class CvxpySocp:
         Its ``value`` after :meth:`solve`.
     alpha, beta : cvxpy.Parameter or None
         The tangents of the viscous rows (:meth:`set_tangent`); None without viscous friction.
+    goal : ObjectiveModel
+        The objective on the model's variables (its value at a profile: :meth:`ObjectiveModel.value`).
     """
 
     notes: tuple[str, ...] = ()
@@ -88,6 +95,7 @@ class CvxpySocp:
         max_jump: float | None = None,
         options: Mapping[str, object] | None = None,
         fixed: Mapping[int, float] | None = None,
+        objective: Objective | None = None,
     ) -> None:
         self.problem = problem
         self.solver = solver
@@ -158,11 +166,12 @@ class CvxpySocp:
         if max_jump is not None:
             cons += self._jump_rows(b, max_jump)
         cons += [b[int(node)] == float(value) for node, value in (fixed or {}).items()]
-        objective = cp.Minimize(2.0 * problem.delta @ d)
+        self.goal = ObjectiveModel.build(objective if objective is not None else Objective(), problem, b, e, d)
+        cons += self.goal.constraints
         t0 = time.perf_counter()
         if self.alpha is not None:
             self.set_tangent(np.ones(N + 1))
-        self.cvx = cp.Problem(objective, cons)
+        self.cvx = cp.Problem(cp.Minimize(self.goal.expression), cons)
         self._solve = CvxpySolve(self.cvx, solver, self.options)
         self.build_time_s = time.perf_counter() - t0
         self.b = b
