@@ -47,6 +47,8 @@ JSON_UNITS = {
     "total_time_s": "s",
     "s": "path coordinate (path units)",
     "sd": "path velocity ds/dt (path units/s)",
+    "objective_value": "the objective's weighted sum (its terms in their own units)",
+    "objective_terms": "unweighted term values: time s, thermal N^2 m^2 s, tv N m",
 }
 
 ROBOTS = ("two-link", "arm6", "urdf:PATH", "erd:NAME")
@@ -235,6 +237,11 @@ def make_parser() -> argparse.ArgumentParser:
     solve.add_argument("--smooth", default="none", help="none | bezier | improved-bezier")
     solve.add_argument("--max-jump", type=float, default=None, help="δ for --method smooth-socp")
     solve.add_argument(
+        "--objective",
+        default=None,
+        help="what socp / smooth-socp minimise: terms [weight*]time|thermal|tv joined by +, e.g. time+0.1*thermal",
+    )
+    solve.add_argument(
         "--option", action="append", default=[], metavar="NAME=VALUE", help="a method option (see cvxtopp methods)"
     )
     solve.add_argument(
@@ -298,6 +305,8 @@ def _solve_command(args: argparse.Namespace) -> int:
     options = _assignments(args.option, "--option")
     if args.max_jump is not None:
         options["max_jump"] = args.max_jump
+    if args.objective is not None:
+        options["objective"] = args.objective
     settings: dict[str, object] = {}
     solver_options: dict[str, object] = {}
     for name, value in _assignments(args.setting, "--setting").items():
@@ -340,6 +349,9 @@ def _solve_command(args: argparse.Namespace) -> int:
             "interior_rows": len(result.problem.interior),
             "solver_status": result.solver_status,
             "duration": result.duration,
+            "objective": result.objective.label,
+            "objective_value": result.objective.value,
+            "objective_terms": {t.name: t.value for t in result.objective.terms},
             **values,
             "build_time_s": result.timings.build_s,
             "solve_time_s": result.timings.solve_s,
@@ -360,6 +372,10 @@ def _solve_command(args: argparse.Namespace) -> int:
             + f"), solver {result.solver}: {result.status}"
         )
         print(f"  duration            {result.duration:.6f} s")
+        goal = result.objective
+        if goal.label != "time":
+            terms = ", ".join(f"{t.name} {t.value:.6g} {t.unit}" for t in goal.terms)
+            print(f"  objective           {goal.label} = {goal.value:.6g} ({terms})")
         print(f"  torque_jump         {values['torque_jump']:.4g} τmax (largest step between grid points)")
         print(f"  torque_rate         {values['torque_rate']:.4g} τmax/s (largest |dτ/dt|)")
         print(f"  grid_violation      {values['grid_violation']:.3g} of the limit (at the grid points)")

@@ -70,7 +70,8 @@ def capabilities(peers: bool = True) -> Capabilities:
 class Task:
     """One planned run inside a unit.
 
-    ``kind`` is ``solve`` (a formulation), ``smooth`` (a smoother applied to the row ``base``) or ``peer``.
+    ``kind`` is ``solve`` (a formulation), ``smooth`` (a smoother applied to the row ``base``) or ``peer``;
+    ``objective`` is what a solve minimises (:mod:`cvxtopp.objectives`).
     """
 
     kind: str
@@ -78,11 +79,13 @@ class Task:
     smoother: str = "none"
     solver: str = ""
     base: str = ""
+    objective: str = "time"
 
     @property
     def key(self) -> str:
-        """Identifier of the row inside its unit: ``method|smoother|solver``."""
-        return f"{self.method}|{self.smoother}|{self.solver or 'default'}"
+        """Identifier of the row inside its unit: ``method|smoother|solver``, and ``|objective`` unless time."""
+        key = f"{self.method}|{self.smoother}|{self.solver or 'default'}"
+        return key if self.objective == "time" else f"{key}|{self.objective}"
 
 
 def plan_unit(scenario: Scenario, N: int, caps: Capabilities) -> list[Task]:
@@ -109,6 +112,9 @@ def plan_unit(scenario: Scenario, N: int, caps: Capabilities) -> list[Task]:
                 tasks.append(Task("smooth", base.method, smoother=smoother, solver=base.solver, base=base.key))
     if "smooth-socp" in methods and caps.smooth_socp:
         tasks.append(Task("solve", "smooth-socp", solver="CLARABEL"))
+    for objective in scenario.objective:  # the objectives beyond time, after every time-optimal row
+        on = [m for m in ("socp", "smooth-socp") if m in methods and (m != "smooth-socp" or caps.smooth_socp)]
+        tasks += [Task("solve", m, solver="CLARABEL", objective=objective) for m in on]
     if scenario.peers and not scenario.has_friction and not scenario.acceleration_limits:
         tasks += [Task("peer", name, solver="external") for name in caps.peers]
     return tasks
@@ -120,12 +126,12 @@ def _spec(method: str) -> MethodSpec:
     return get_method(method)
 
 
-def task_options(method: str, results: dict[str, Result]) -> tuple[object, str]:
+def task_options(method: str, results: dict[str, Result], objective: str = "time") -> tuple[object, str]:
     """The options the bench solves ``method`` with, and a note: the optional sets off (rows time the
-    time-optimal profile only), and the required options the bench can supply (``max_jump``: the torque_jump
-    that improved-bezier reached in this unit, :func:`_smooth_socp_delta`)."""
+    time-optimal profile only), the required options the bench can supply (``max_jump``: the torque_jump
+    that improved-bezier reached in this unit, :func:`_smooth_socp_delta`), and the ``objective`` unless time."""
     spec = _spec(method)
-    given: dict[str, object] = {}
+    given: dict[str, object] = {} if objective == "time" else {"objective": objective}
     note = ""
     for name in spec.capabilities.requires:
         if name != "max_jump":

@@ -77,6 +77,7 @@ COLUMNS = (
     "method",
     "smoother",
     "solver",
+    "objective",
     "external",
     "status",
     "feasibility",
@@ -99,6 +100,8 @@ COLUMNS = (
     "friction_iterations",
     "exchange_rounds",
     "max_jump",
+    "objective_value",
+    "thermal_energy",
     "profile_key",
     "notes",
     "cvxtopp_version",
@@ -120,6 +123,8 @@ FLOAT_COLUMNS = (
     "total_time_s",
     "wall_time_s",
     "max_jump",
+    "objective_value",
+    "thermal_energy",
 )
 #: the columns read back as integers (an empty cell is −1)
 INT_COLUMNS = ("dof", "N", "iterations", "friction_iterations", "exchange_rounds")
@@ -144,9 +149,13 @@ def run_label(row: pd.Series) -> str:
     Returns
     -------
     str
-        The method, then `` + smoother`` unless none, ``[solver]`` unless Clarabel, and ``(external)`` for a peer.
+        The method, then ``{objective}`` unless time (or absent, in older results), `` + smoother`` unless none,
+        ``[solver]`` unless Clarabel, and ``(external)`` for a peer.
     """
     text = str(row["method"])
+    objective = row.get("objective", "time")
+    if isinstance(objective, str) and objective not in ("time", ""):
+        text += f" {{{objective}}}"
     if row["smoother"] != "none":
         text += f" + {row['smoother']}"
     if row["solver"] not in ("CLARABEL", "external", ""):

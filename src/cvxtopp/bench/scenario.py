@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InvalidInputError
+from ..objectives import parse_objective
 from ..robot import Robot
 
 __all__ = ["ALL_METHODS", "ALL_SMOOTHERS", "BASE_METHODS", "Scenario", "Suite"]
@@ -84,6 +85,10 @@ class Scenario:
     sets_at : tuple of int
         Grid sizes at which toppra-lp also computes the reachable sets and the run's profiles are saved for
         the figures.
+    objective : str or tuple of str
+        Objectives beyond time (:func:`cvxtopp.objectives.parse_objective`, e.g. ``"time+0.1*thermal"``): socp and
+        smooth-socp run once more with each, beside their time-optimal rows (which stay the ``gap`` reference);
+        stored as a tuple of labels. Empty (the default): time only.
     description : str
         One line for the report.
     """
@@ -106,6 +111,7 @@ class Scenario:
     cvxpy_stages: bool = True
     peers: bool = True
     sets_at: tuple[int, ...] = ()
+    objective: str | tuple[str, ...] = ()
     description: str = ""
 
     def __post_init__(self) -> None:
@@ -127,6 +133,13 @@ class Scenario:
             object.__setattr__(self, name, tuple(str(v) for v in value))
         object.__setattr__(self, "solver_grids", _numbers(self.name, "solver_grids", self.solver_grids, int))
         object.__setattr__(self, "sets_at", _numbers(self.name, "sets_at", self.sets_at, int))
+        wanted = (self.objective,) if isinstance(self.objective, str) else self.objective
+        if not isinstance(wanted, (tuple, list)) or not all(isinstance(o, str) for o in wanted):
+            raise InvalidInputError(
+                "scenario.objective", self.objective, f"{self.name}: must be a string or a list of strings"
+            )
+        labels = tuple(parse_objective(o, "scenario.objective").label for o in wanted)
+        object.__setattr__(self, "objective", tuple(label for label in labels if label != "time"))
         vel = self.velocity_limits
         if not isinstance(vel, str):
             object.__setattr__(self, "velocity_limits", _numbers(self.name, "velocity_limits", vel, float))

@@ -22,6 +22,7 @@ import numpy as np
 from .. import metrics
 from ..errors import CvxtoppError, InfeasibleError, InvalidInputError, SolverError
 from ..feasibility import CONTINUOUS_LIMIT
+from ..objectives import thermal_energy
 from ..problem import Problem
 from ..result import Result
 from .capture import capture
@@ -64,6 +65,7 @@ def _base_row(scenario: Scenario, problem_or_none: Problem | None, N: int, task:
         method=task.method,
         smoother=task.smoother,
         solver=task.solver,
+        objective=task.objective,
         external=task.kind == "peer",
         iterations=0,
         friction_iterations=0,
@@ -96,6 +98,8 @@ def _fill(row: dict[str, object], result: Result, dt: float, socp_T: float) -> N
         friction_iterations=int(result.friction_iterations),
         exchange_rounds=int(result.exchange_rounds),
         feasibility="certified" if m.continuous_violation <= CONTINUOUS_LIMIT else "grid-only",
+        objective_value=result.objective.value,
+        thermal_energy=thermal_energy(result.problem, result.profile),
         notes=one_line(" | ".join(result.notes)),
     )
     if "max_jump" in result.settings:
@@ -207,7 +211,7 @@ def run_task(task: Task, problem: Problem, results: dict[str, Result], repeat: i
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         if task.kind == "solve":
-            options, note = task_options(task.method, results)
+            options, note = task_options(task.method, results, task.objective)
             run = partial(solve, problem, task.method, solver=task.solver, options=options)
         elif task.kind == "smooth":
             from ..smoothing import smooth
