@@ -71,3 +71,12 @@ GREEDY_GAP_FLAG = 0.5
 
 #: a certified result's largest excess of any limit between grid points (cvxtopp.feasibility.CONTINUOUS_LIMIT)
 CONTINUOUS_LIMIT = 1e-6
+#: an objective's optimal value against copp-py's copp2_socp (time, linear) or an independent CVXPY model (thermal,
+#: torque variation) on the same grid and rows, relative.
+OBJECTIVE_ORACLE_REL = 1e-6
+#: an objective's value function against copp-py's own evaluation (objective_terms) of the same profile, relative.
+OBJECTIVE_VALUE_REL = 1e-9
+#: time–energy trade-off: T rises and E falls with the energy weight, up to this relative slack (solver accuracy).
+PARETO_MONOTONE_REL = 1e-8
+#: the λ → 0 end of time + λ·thermal against the time-optimal duration, relative.
+PARETO_TIME_LIMIT_REL = 1e-7
