@@ -99,7 +99,7 @@ def _independent_model(problem: ct.Problem, weights: np.ndarray, kind: str, lam:
     e ≤ sqrt(b), interval times inv_pos(e_k + e_{k+1}), thermal quad_over_lin per interval, tv norm1. e is fixed
     at the ends (ṡ = 0 there): b_0 = 0 met only to the solver's tolerance ε would otherwise let e_0 ≈ √ε buy
     a start speed the profile does not have."""
-    N, n = problem.N, problem.robot.dof
+    N = problem.N
     rows, nodes, delta = problem.rows, problem.nodes, problem.delta
     b, a, e = cp.Variable(N + 1), cp.Variable(N), cp.Variable(N + 1)
     cons = [b[1:] == b[:-1] + 2 * cp.multiply(delta, a), b[0] == 0, b[N] == 0, e <= cp.sqrt(b), e[0] == 0, e[N] == 0]

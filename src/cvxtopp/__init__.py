@@ -11,9 +11,19 @@ import logging
 from .api import available_methods, solve
 from .errors import CvxtoppError, InfeasibleError, InvalidInputError, OutputError, SolverError
 from .metrics import Metrics, evaluate
+from .objectives import (
+    Linear,
+    Objective,
+    ObjectiveVariables,
+    ThermalEnergy,
+    Time,
+    TorqueVariation,
+    UserObjective,
+    parse_objective,
+)
 from .path import JointPath
 from .problem import Problem
-from .result import Profile, Result, Timings
+from .result import ObjectiveValue, Profile, Result, Timings
 from .robot import Robot
 from .smoothing import available_smoothers, smooth
 from .trajectory import Trajectory
@@ -27,19 +37,28 @@ __all__ = [
     "InfeasibleError",
     "InvalidInputError",
     "JointPath",
+    "Linear",
     "Metrics",
+    "Objective",
+    "ObjectiveValue",
+    "ObjectiveVariables",
     "OutputError",
     "Problem",
     "Profile",
     "Result",
     "Robot",
     "SolverError",
+    "ThermalEnergy",
+    "Time",
     "Timings",
+    "TorqueVariation",
     "Trajectory",
+    "UserObjective",
     "__version__",
     "available_methods",
     "available_smoothers",
     "evaluate",
+    "parse_objective",
     "smooth",
     "solve",
 ]
