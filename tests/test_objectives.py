@@ -286,3 +286,21 @@ def test_bench_rows_record_the_objective() -> None:
     assert np.isfinite(rows[("toppra-lp", "time")]["thermal_energy"])
     with pytest.raises(ct.InvalidInputError, match="scenario.objective"):
         Scenario("bad", "two-link", "circle", objective="time+heat")
+
+
+def test_readme_objective_examples_run_verbatim(capsys) -> None:
+    import re
+    import shlex
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    block = next(b for b in re.findall(r"```python\n(.*?)```", text, flags=re.S) if "objective=" in b)
+    exec(compile(block, "README.md", "exec"), {})
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split()[0] for line in lines] == ["time", "thermal", "tv", "user"]
+    assert all(line.endswith("optimal certified") for line in lines)
+    durations = [float(line.split("T = ")[1].split()[0]) for line in lines]
+    assert min(durations[1:]) >= durations[0]  # the other objectives cost time
+    command = next(b for b in re.findall(r"```bash\n(.*?)```", text, flags=re.S) if "--objective" in b).strip()
+    assert main(shlex.split(command)[1:]) == 0
+    assert "objective           time+0.1*thermal = " in capsys.readouterr().out
