@@ -304,3 +304,25 @@ def test_readme_objective_examples_run_verbatim(capsys) -> None:
     command = next(b for b in re.findall(r"```bash\n(.*?)```", text, flags=re.S) if "--objective" in b).strip()
     assert main(shlex.split(command)[1:]) == 0
     assert "objective           time+0.1*thermal = " in capsys.readouterr().out
+
+
+def test_bench_report_compares_the_objectives(tmp_path, monkeypatch) -> None:
+    from cvxtopp.bench import runner
+
+    suite = tmp_path / "energy.toml"
+    suite.write_text(
+        'name = "energy"\n[[scenario]]\nname = "circle-energy"\nrobot = "two-link"\npath = "circle"\ngrids = [24]\n'
+        'methods = ["socp", "toppra-lp"]\nsmoothers = ["none"]\nsolvers = ["CLARABEL"]\nexact_stage_solver = false\n'
+        'objective = ["time+0.1*thermal", "time+0.05*tv"]\n'
+    )
+    monkeypatch.setattr(runner, "warm_up", lambda caps: 0.0)  # only the runtimes need it
+    assert main(["bench", "--suite", str(suite), "--out", str(tmp_path / "out"), "--no-peers"]) == 0
+    text = (tmp_path / "out" / "README.md").read_text()
+    section = text.split("## Objectives", 1)[1].split("\n## ", 1)[0]
+    runs = [line.split("|")[3].strip() for line in section.splitlines() if line.startswith("| circle-energy")]
+    assert runs == ["socp", "toppra-lp", "socp {time+0.1*thermal}", "socp {time+0.05*tv}"]
+    from cvxtopp.bench.results import load_rows
+
+    rows = load_rows(tmp_path / "out" / "results.csv")
+    assert set(rows["objective"]) == {"time", "time+0.1*thermal", "time+0.05*tv"}
+    assert rows["thermal_energy"].notna().all() and rows["objective_value"].notna().all()

@@ -31,7 +31,7 @@ from . import figures_report as fr
 from .environment import RUN_INFO, RunInfo, environment, known_scenarios, read_run_info, write_run_info
 from .findings import feasibility_findings, findings
 from .recommend import recommendations
-from .results import COLUMNS, RESULTS_CSV, SavedProfiles, figure_unit, load_rows
+from .results import COLUMNS, RESULTS_CSV, SavedProfiles, figure_unit, load_rows, time_rows
 from .study_report import study_markdown
 from .suites import build_path, build_robot
 from .tables import (
@@ -45,6 +45,7 @@ from .tables import (
     gap_table,
     main_table,
     md_table,
+    objective_table,
     repro_display,
     repro_table,
     runtime_display,
@@ -136,8 +137,9 @@ def rebuild_report(csv_path: str | Path, out: str | Path | None = None) -> Path:
         if study:  # many paths: distributions, not rows
             text, _ = study_markdown(frame, info, figs)
         else:
-            tables = _Tables.of(frame)
-            written = _profile_figures(frame, info, src, figs, dt) + _row_figures(frame, tables, figs, _repeats(info))
+            timed = time_rows(frame)  # the comparisons of time-optimal runs; other objectives get their own table
+            tables = _Tables.of(timed)
+            written = _profile_figures(frame, info, src, figs, dt) + _row_figures(timed, tables, figs, _repeats(info))
             text = _markdown(frame, info, tables, written)
         atomic_write_text(stage / "README.md", text)
     return out / "README.md"
@@ -298,7 +300,8 @@ def _markdown(frame: pd.DataFrame, info: RunInfo, tables: _Tables, figures: list
         " shared machine; `total_time_s` = coefficients + build + solve (+ smoothing) + the dense checks.",
         "",
     ]
-    advice = recommendations(frame, tables.trade, tables.repro)
+    timed = time_rows(frame)
+    advice = recommendations(timed, tables.trade, tables.repro)
     if advice:
         lines += ["## What to use", "", "Derived from the rows of this run; each line quotes the rows it rests on.", ""]
         lines += [f"- {a}" for a in advice] + [""]
@@ -313,10 +316,10 @@ def _markdown(frame: pd.DataFrame, info: RunInfo, tables: _Tables, figures: list
         lines += ["Notices:", ""] + [f"- {n}" for n in notices] + [""]
 
     lines += ["## Findings", "", "Computed from the rows below; each sentence carries its numbers.", ""]
-    sentences = findings(frame, tables.repro, tables.runtime, tables.slopes, tables.trade)
-    lines += [f"- {s}" for s in sentences + feasibility_findings(frame)] + [""]
+    sentences = findings(timed, tables.repro, tables.runtime, tables.slopes, tables.trade)
+    lines += [f"- {s}" for s in sentences + feasibility_findings(timed)] + [""]
 
-    feas = feasibility_table(frame)
+    feas = feasibility_table(timed)
     if not feas.empty:
         lines += ["## Continuous-time feasibility", ""]
         lines += [
@@ -363,7 +366,7 @@ def _markdown(frame: pd.DataFrame, info: RunInfo, tables: _Tables, figures: list
             lines += ["Gap T/T_socp − 1 on the same runs:", "", md_table(gap_display(tables.gaps))]
 
     lines += ["## SOCP solvers", ""]
-    socp = socp_table(frame)
+    socp = socp_table(timed)
     if socp.empty:
         lines += ["_No SOCP rows._", ""]
     else:
@@ -383,6 +386,18 @@ def _markdown(frame: pd.DataFrame, info: RunInfo, tables: _Tables, figures: list
             " recovers part of that time.",
             "",
             md_table(equal),
+        ]
+
+    goals = objective_table(frame)
+    if not goals.empty:
+        lines += ["## Objectives", ""]
+        lines += [
+            "The scenarios' objectives beyond time (`objective` in the suite; docs/objectives.md), each beside the"
+            " unit's time-optimal socp and toppra-lp rows. `gap` = T/T_socp − 1 against the time-optimal SOCP;"
+            " thermal energy Σ_k t_k Σ_j τ_kj² with unit weights, and its change against the time-optimal SOCP;"
+            " `objective_value` the run's own objective at its profile.",
+            "",
+            md_table(goals),
         ]
 
     lines += ["## Summary over all scenarios", ""]

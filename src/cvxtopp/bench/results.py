@@ -51,6 +51,7 @@ __all__ = [
     "run_label",
     "save_profiles",
     "solved_rows",
+    "time_rows",
 ]
 
 RESULTS_CSV = "results.csv"
@@ -166,6 +167,13 @@ def run_label(row: pd.Series) -> str:
 def solved_rows(frame: pd.DataFrame) -> pd.DataFrame:
     """The rows whose run returned a profile (status in :data:`OK_STATUSES`)."""
     return frame[frame["status"].isin(OK_STATUSES)]
+
+
+def time_rows(frame: pd.DataFrame) -> pd.DataFrame:
+    """The rows that minimise time (``objective`` ``time``, or empty in results written before the column)."""
+    if "objective" not in frame.columns:
+        return frame
+    return frame[frame["objective"].isin(("time", ""))]
 
 
 # ----------------------------------------------------------------------------- CSV

@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 
 from ..feasibility import CONTINUOUS_LIMIT
-from .results import OK_STATUSES, run_label, solved_rows
+from .results import OK_STATUSES, run_label, solved_rows, time_rows
 
 if TYPE_CHECKING:
     pass
@@ -428,3 +428,36 @@ def equal_jump_table(trade: pd.DataFrame) -> pd.DataFrame:
         row["all at δ"] = "yes" if reached else "no"
         rows.append(row)
     return pd.DataFrame(rows).fillna("–")
+
+
+def objective_table(frame: pd.DataFrame) -> pd.DataFrame:
+    """Every solved row with an objective other than time, beside its unit's time-optimal socp and toppra-lp rows:
+    duration, gap, thermal energy (and its change against the time-optimal SOCP), the objective's value."""
+    ok = solved_rows(frame)
+    if "objective" not in ok.columns:
+        return pd.DataFrame()
+    out = []
+    for (scn, N), unit in ok.groupby(["scenario", "N"], sort=False):
+        others = unit[~unit.index.isin(time_rows(unit).index)]
+        if others.empty:
+            continue
+        timed = time_rows(unit)
+        ends = timed[timed["method"].isin(("socp", "toppra-lp")) & (timed["smoother"] == "none")]
+        ends = ends[ends["solver"].isin(("CLARABEL", "exact"))].drop_duplicates("method")
+        reference = ends[ends["method"] == "socp"]
+        e0 = float(reference["thermal_energy"].iloc[0]) if not reference.empty else math.nan
+        for _, row in pd.concat([ends, others]).iterrows():
+            out.append(
+                {
+                    "scenario": scn,
+                    "N": N,
+                    "run": run_label(row),
+                    "feasibility": row["feasibility"],
+                    "duration": fmt(row["duration"], ".6f"),
+                    "gap": pct(row["gap"], 4),
+                    "thermal_energy [N²·m²·s]": fmt(row["thermal_energy"], ".6g"),
+                    "vs time-optimal": pct(row["thermal_energy"] / e0 - 1, 3),
+                    "objective_value": fmt(row["objective_value"], ".6g"),
+                }
+            )
+    return pd.DataFrame(out)
