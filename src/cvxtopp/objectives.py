@@ -76,20 +76,11 @@ def _joint_weights(field_name: str, weights: object) -> tuple[float, ...]:
     return values
 
 
-def _weights_for(name: str, weights: tuple[float, ...], dof: int) -> np.ndarray:
-    """The weights as an array of shape (dof,): ones when none were given."""
-    if not weights:
-        return np.ones(dof)
-    if len(weights) != dof:
-        raise InvalidInputError(f"{name}.weights", weights, f"need one weight per joint ({dof})")
-    return np.asarray(weights, dtype=float)
-
-
 class _Composable:
     """Terms and objectives add and scale: ``Time() + 0.1 * ThermalEnergy()``."""
 
     def _objective(self) -> Objective:
-        raise NotImplementedError
+        return Objective(((1.0, self),))  # type: ignore[arg-type]  # every subclass but Objective is a Term
 
     def __add__(self, other: object) -> Objective:
         if not isinstance(other, _Composable):
@@ -116,16 +107,32 @@ class Time(_Composable):
     name: ClassVar[str] = "time"
     unit: ClassVar[str] = "s"
 
-    def _objective(self) -> Objective:
-        return Objective(((1.0, self),))
-
     def value(self, problem: Problem, profile: Profile) -> float:
         """T [s]."""
         return profile.duration
 
 
 @dataclass(frozen=True)
-class ThermalEnergy(_Composable):
+class _TorqueTerm(_Composable):
+    """A term of the torques with a weight w_j ≥ 0 per joint (empty: 1 for every joint)."""
+
+    weights: tuple[float, ...] = ()
+    name: ClassVar[str] = "torque"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "weights", _joint_weights(f"{self.name}.weights", self.weights))
+
+    def joint_weights(self, dof: int) -> np.ndarray:
+        """The weights as an array of shape (dof,): ones when none were given."""
+        if not self.weights:
+            return np.ones(dof)
+        if len(self.weights) != dof:
+            raise InvalidInputError(f"{self.name}.weights", self.weights, f"need one weight per joint ({dof})")
+        return np.asarray(self.weights, dtype=float)
+
+
+@dataclass(frozen=True)
+class ThermalEnergy(_TorqueTerm):
     """Thermal energy Σ_k t_k Σ_j w_j τ_kj² [N²·m²·s] (Verscheure et al. 2009, §IV-B).
 
     Attributes
@@ -134,23 +141,16 @@ class ThermalEnergy(_Composable):
         w_j ≥ 0 per joint (dimensionless); empty: 1 for every joint.
     """
 
-    weights: tuple[float, ...] = ()
     name: ClassVar[str] = "thermal"
     unit: ClassVar[str] = "N²·m²·s"
 
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "weights", _joint_weights("thermal.weights", self.weights))
-
-    def _objective(self) -> Objective:
-        return Objective(((1.0, self),))
-
     def value(self, problem: Problem, profile: Profile) -> float:
         """E [N²·m²·s]."""
-        return thermal_energy(problem, profile, _weights_for(self.name, self.weights, problem.robot.dof))
+        return thermal_energy(problem, profile, self.joint_weights(problem.robot.dof))
 
 
 @dataclass(frozen=True)
-class TorqueVariation(_Composable):
+class TorqueVariation(_TorqueTerm):
     """Total variation of the torque Σ_k Σ_j w_j |τ_{k+1,j} − τ_{k,j}| [N·m].
 
     Attributes
@@ -159,19 +159,12 @@ class TorqueVariation(_Composable):
         w_j ≥ 0 per joint (dimensionless); empty: 1 for every joint.
     """
 
-    weights: tuple[float, ...] = ()
     name: ClassVar[str] = "tv"
     unit: ClassVar[str] = "N·m"
 
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "weights", _joint_weights("tv.weights", self.weights))
-
-    def _objective(self) -> Objective:
-        return Objective(((1.0, self),))
-
     def value(self, problem: Problem, profile: Profile) -> float:
         """V [N·m]."""
-        return torque_variation(problem, profile, _weights_for(self.name, self.weights, problem.robot.dof))
+        return torque_variation(problem, profile, self.joint_weights(problem.robot.dof))
 
 
 @dataclass(frozen=True, eq=False)
@@ -208,9 +201,6 @@ class Linear(_Composable):
             raise InvalidInputError(
                 "linear.on_a", self.on_a.shape, f"need N = {self.on_b.shape[0] - 1} entries (on_b has N+1)"
             )
-
-    def _objective(self) -> Objective:
-        return Objective(((1.0, self),))
 
     def check_grid(self, problem: Problem) -> None:
         """Refuse a grid of another size than the coefficients'."""
@@ -290,9 +280,6 @@ class UserObjective(_Composable):
             raise InvalidInputError("objective", self.function, "a user objective must be a callable")
         if not isinstance(self.name, str) or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_-]*", self.name):
             raise InvalidInputError("objective.name", self.name, "must be a word (letters, digits, _ or -)")
-
-    def _objective(self) -> Objective:
-        return Objective(((1.0, self),))
 
 
 Term = Time | ThermalEnergy | TorqueVariation | Linear | UserObjective

@@ -55,14 +55,6 @@ def torque_map(problem: Problem) -> tuple[sp.csr_matrix, np.ndarray]:
     return A, nodes.g[:-1].ravel()
 
 
-def _weights(term: ThermalEnergy | TorqueVariation, dof: int) -> np.ndarray:
-    if not term.weights:
-        return np.ones(dof)
-    if len(term.weights) != dof:
-        raise InvalidInputError(f"{term.name}.weights", term.weights, f"need one weight per joint ({dof})")
-    return np.asarray(term.weights, dtype=float)
-
-
 @dataclass(frozen=True, eq=False)
 class ObjectiveModel:
     """An objective built on one SOCP's variables.
@@ -123,7 +115,7 @@ class ObjectiveModel:
                 expr = duration
             elif isinstance(term, ThermalEnergy):
                 # h_k ≥ ‖√w ⊙ τ_k‖²/(σ·y_k), with σ = max_j w_j τmax_j² so that h = O(1) for the solver
-                w = _weights(term, n)
+                w = term.joint_weights(n)
                 sigma = max(float(np.max(w * problem.robot.torque_scale**2)), 1e-300)
                 scaled = cp.multiply(np.tile(np.sqrt(w / sigma), N), tau_flat)
                 h = cp.Variable(N, name="thermal", nonneg=True)
@@ -132,7 +124,7 @@ class ObjectiveModel:
                 cons.append(cp.SOC(h + y, stacked, axis=0))
                 expr = (2.0 * sigma) * problem.delta @ h
             elif isinstance(term, TorqueVariation):
-                w = _weights(term, n)
+                w = term.joint_weights(n)
                 diff = tau_flat[n:] - tau_flat[:-n]
                 expr = cp.sum(cp.multiply(np.tile(w, N - 1), cp.abs(diff))) if N > 1 else cp.Constant(0.0)
             elif isinstance(term, Linear):
