@@ -292,7 +292,7 @@ TERMS: Mapping[str, Callable[[], Term]] = {
 }
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True)
 class Objective(_Composable):
     """A weighted sum of terms, minimised by ``socp`` and ``smooth-socp``.
 

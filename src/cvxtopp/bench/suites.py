@@ -45,6 +45,7 @@ same structure::
     path = "random"
     seeds = [1, 2, 3]               # expands into arm6-s1, arm6-s2, arm6-s3 with path random:SEED
     velocity_limits = "none"        # "robot" (the model's own, default) | "none" | [v1, …, vn] rad/s
+    objective = ["time+0.1*thermal"]  # socp and smooth-socp once more per objective (docs/objectives.md)
 
 Fields (all optional except ``name``, ``robot`` and ``path``): see :class:`Scenario`. Unknown keys are an
 error that lists the valid ones. ``benchmarks/*.toml`` holds the built-in suites written in this format.
