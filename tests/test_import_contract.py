@@ -40,6 +40,7 @@ PLACE = {
     "cvxtopp.rows": "problem",
     "cvxtopp.memory": "problem",
     "cvxtopp.scaling": "problem",
+    "cvxtopp.objectives": "problem",
     "cvxtopp.certify": "problem",
     "cvxtopp.wellposed": "problem",
     "cvxtopp.formulations": "formulations",

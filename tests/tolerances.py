@@ -84,3 +84,12 @@ EE_SPEED_BINDS = 1e-4
 #: a user row that restates a built-in limit: the same rows up to rounding, so the same duration on one grid
 #: (measured ≤ 7e-11 relative over the five socp / toppra-lp back ends, arm6 random:1, N = 200)
 USER_ROW_SAME_REL = 1e-9
+#: an objective's optimal value against copp-py's copp2_socp (time, linear) or an independent CVXPY model (thermal,
+#: torque variation) on the same grid and rows, relative.
+OBJECTIVE_ORACLE_REL = 1e-6
+#: an objective's value function against copp-py's own evaluation (objective_terms) of the same profile, relative.
+OBJECTIVE_VALUE_REL = 1e-9
+#: time–energy trade-off: T rises and E falls with the energy weight, up to this relative slack (solver accuracy).
+PARETO_MONOTONE_REL = 1e-8
+#: the λ → 0 end of time + λ·thermal against the time-optimal duration, relative.
+PARETO_TIME_LIMIT_REL = 1e-7

@@ -12,9 +12,19 @@ from .api import available_methods, solve
 from .constraints import CartesianSpeed, UserRows
 from .errors import CvxtoppError, InfeasibleError, InvalidInputError, OutputError, SolverError
 from .metrics import Metrics, evaluate
+from .objectives import (
+    Linear,
+    Objective,
+    ObjectiveVariables,
+    ThermalEnergy,
+    Time,
+    TorqueVariation,
+    UserObjective,
+    parse_objective,
+)
 from .path import JointPath
 from .problem import Problem
-from .result import Profile, Result, Timings
+from .result import ObjectiveValue, Profile, Result, Timings
 from .robot import Robot
 from .ros import RosTrajectory
 from .samples import Samples
@@ -31,7 +41,11 @@ __all__ = [
     "InfeasibleError",
     "InvalidInputError",
     "JointPath",
+    "Linear",
     "Metrics",
+    "Objective",
+    "ObjectiveValue",
+    "ObjectiveVariables",
     "OutputError",
     "Problem",
     "Profile",
@@ -40,13 +54,18 @@ __all__ = [
     "RosTrajectory",
     "Samples",
     "SolverError",
+    "ThermalEnergy",
+    "Time",
     "Timings",
+    "TorqueVariation",
     "Trajectory",
     "UserRows",
+    "UserObjective",
     "__version__",
     "available_methods",
     "available_smoothers",
     "evaluate",
+    "parse_objective",
     "smooth",
     "solve",
 ]

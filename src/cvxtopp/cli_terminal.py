@@ -99,6 +99,7 @@ def on_sigterm_raise() -> object:
 #: is not the value refused
 FLAG_OF = {
     "max_jump": ("--max-jump", False),
+    "objective": ("--objective", False),
     "dt": ("--dt", False),
     "trajectory_csv": ("--trajectory-csv", False),
     "trajectory_json": ("--trajectory-json", False),

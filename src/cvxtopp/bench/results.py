@@ -51,6 +51,7 @@ __all__ = [
     "run_label",
     "save_profiles",
     "solved_rows",
+    "time_rows",
 ]
 
 RESULTS_CSV = "results.csv"
@@ -77,6 +78,7 @@ COLUMNS = (
     "method",
     "smoother",
     "solver",
+    "objective",
     "external",
     "status",
     "feasibility",
@@ -99,6 +101,8 @@ COLUMNS = (
     "friction_iterations",
     "exchange_rounds",
     "max_jump",
+    "objective_value",
+    "thermal_energy",
     "profile_key",
     "notes",
     "cvxtopp_version",
@@ -120,6 +124,8 @@ FLOAT_COLUMNS = (
     "total_time_s",
     "wall_time_s",
     "max_jump",
+    "objective_value",
+    "thermal_energy",
 )
 #: the columns read back as integers (an empty cell is −1)
 INT_COLUMNS = ("dof", "N", "iterations", "friction_iterations", "exchange_rounds")
@@ -144,9 +150,13 @@ def run_label(row: pd.Series) -> str:
     Returns
     -------
     str
-        The method, then `` + smoother`` unless none, ``[solver]`` unless Clarabel, and ``(external)`` for a peer.
+        The method, then ``{objective}`` unless time (or absent, in older results), `` + smoother`` unless none,
+        ``[solver]`` unless Clarabel, and ``(external)`` for a peer.
     """
     text = str(row["method"])
+    objective = row.get("objective", "time")
+    if isinstance(objective, str) and objective not in ("time", ""):
+        text += f" {{{objective}}}"
     if row["smoother"] != "none":
         text += f" + {row['smoother']}"
     if row["solver"] not in ("CLARABEL", "external", ""):
@@ -157,6 +167,13 @@ def run_label(row: pd.Series) -> str:
 def solved_rows(frame: pd.DataFrame) -> pd.DataFrame:
     """The rows whose run returned a profile (status in :data:`OK_STATUSES`)."""
     return frame[frame["status"].isin(OK_STATUSES)]
+
+
+def time_rows(frame: pd.DataFrame) -> pd.DataFrame:
+    """The rows that minimise time (``objective`` ``time``, or empty in results written before the column)."""
+    if "objective" not in frame.columns:
+        return frame
+    return frame[frame["objective"].isin(("time", ""))]
 
 
 # ----------------------------------------------------------------------------- CSV

@@ -21,7 +21,7 @@ from ..result import Result
 from .base import conic_solvers
 from .options import SmoothSocpOptions, SolverSettings
 from .registry import Capabilities, MethodSpec, register
-from .socp import run_socp
+from .socp import OBJECTIVES, run_socp
 
 __all__ = ["solve_smooth_socp", "METHOD", "SPEC"]
 
@@ -64,6 +64,7 @@ SPEC = register(
         options=SmoothSocpOptions,
         capabilities=Capabilities(
             limits=("torque", "velocity", "acceleration", "torque_jump", "cartesian_speed", "user_rows"),
+            objectives=OBJECTIVES,
             requires=("max_jump",),
             global_optimum=True,
         ),
