@@ -129,12 +129,13 @@ def section(best: dict[str, float], grid: int, repeats: int, argv: list[str]) ->
     )
 
 
-def write(text: str, report: Path = REPORT) -> None:
-    """Replace the cold-start section of ``report`` (or append it)."""
+def write(text: str, report: Path = REPORT, begin: str = BEGIN, end: str = END) -> None:
+    """Replace the section of ``report`` between ``begin`` and ``end`` (the cold-start one) by ``text``, or
+    append it."""
     old = report.read_text(encoding="utf-8") if report.is_file() else ""
-    if BEGIN in old and END in old:
-        head, rest = old.split(BEGIN, 1)
-        new = head + text + rest.split(END, 1)[1]
+    if begin in old and end in old:
+        head, rest = old.split(begin, 1)
+        new = head + text + rest.split(end, 1)[1]
     else:
         new = old.rstrip("\n") + "\n\n" + text + "\n"
     report.write_text(new, encoding="utf-8")

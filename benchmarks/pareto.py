@@ -24,8 +24,8 @@ import numpy as np
 
 import cvxtopp as ct
 from cvxtopp.bench.figures import pyplot, save_figure
+from cvxtopp.files import atomic_write_text
 from cvxtopp.objectives import thermal_energy
-from cvxtopp.trajectory import atomic_write_text
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -331,17 +331,22 @@ def _versions() -> str:
     return ", ".join(out)
 
 
-#: the cold-start section that ``benchmarks/cold_start.py --write`` puts into the report (kept on a rewrite)
-COLD_BEGIN, COLD_END = "<!-- cold-start: written by benchmarks/cold_start.py -->", "<!-- /cold-start -->"
+#: the sections that other scripts write into the report, kept on a rewrite: ``benchmarks/cold_start.py --write``
+#: and ``benchmarks/throughput.py --write``
+KEPT_SECTIONS = (
+    ("<!-- cold-start: written by benchmarks/cold_start.py -->", "<!-- /cold-start -->"),
+    ("<!-- throughput: written by benchmarks/throughput.py -->", "<!-- /throughput -->"),
+)
 
 
-def _cold_start_section(report_file: Path) -> list[str]:
-    """The lines of the cold-start section of an existing report (with a blank line before), or none."""
+def _kept_sections(report_file: Path) -> list[str]:
+    """The lines of the :data:`KEPT_SECTIONS` of an existing report (each with a blank line before)."""
     old = report_file.read_text(encoding="utf-8") if report_file.is_file() else ""
-    if COLD_BEGIN not in old or COLD_END not in old:
-        return []
-    block = old.split(COLD_BEGIN, 1)[1].split(COLD_END, 1)[0]
-    return ["", COLD_BEGIN + block + COLD_END]
+    lines: list[str] = []
+    for begin, end in KEPT_SECTIONS:
+        if begin in old and end in old:
+            lines += ["", begin + old.split(begin, 1)[1].split(end, 1)[0] + end]
+    return lines
 
 
 def report(table: dict, grids: list[int], repeats: int, notes: list[str], robot: str, out_dir: Path) -> Path:
@@ -418,7 +423,7 @@ def report(table: dict, grids: list[int], repeats: int, notes: list[str], robot:
     out_dir.mkdir(parents=True, exist_ok=True)
     figure(table, grids, out_dir / "performance.png", robot)
     target = out_dir / "performance.md"
-    lines += _cold_start_section(target)
+    lines += _kept_sections(target)
     atomic_write_text(target, "\n".join(lines) + "\n")
     return target
 
