@@ -104,6 +104,9 @@ def solve(
     solver_settings = spec.make_settings(settings, solver)
     check_magnitudes(problem)  # a limit that makes the problem meaningless is named before any solver runs
 
+    if spec.capabilities.checks_itself:  # its own time law and dense check (e.g. jerk-scp's continuous s̈)
+        return spec.run(problem, solver, opts, solver_settings)
+
     def run(p: Problem) -> Result:
         return solve_normalised(p, lambda q: spec.run(q, solver, opts, solver_settings))
 

@@ -1,7 +1,8 @@
-"""Geometric joint paths q(s) with exact first and second derivatives.
+"""Geometric joint paths q(s) with exact first and second derivatives (and third, where a method needs it).
 
 A :class:`JointPath` maps a path coordinate s ∈ [s_start, s_end] to joint positions q(s) [rad], with
-q′(s) = dq/ds and q″(s) = d²q/ds² evaluated analytically (never by finite differences).
+q′(s) = dq/ds and q″(s) = d²q/ds² evaluated analytically (never by finite differences). The built-in paths
+(the seed's circle, splines) also give q‴(s) = d³q/ds³ (order 3), which jerk limits need.
 """
 
 from __future__ import annotations
@@ -36,7 +37,8 @@ class JointPath:
     Attributes
     ----------
     evaluate : callable
-        ``evaluate(s, order)`` with ``s`` of shape (P,) returns q (order 0), q′ (1) or q″ (2), shape (P, n).
+        ``evaluate(s, order)`` with ``s`` of shape (P,) returns q (order 0), q′ (1) or q″ (2), shape (P, n); the
+        built-in paths also return q‴ (order 3), which only jerk limits ask for.
     s_start, s_end : float
         Path-coordinate range; ``s_end > s_start``.
     dof : int
@@ -84,6 +86,21 @@ class JointPath:
     def ddq(self, s: np.ndarray | float) -> np.ndarray:
         """Second derivative q″(s), shape (P, n) [rad per path unit²]."""
         return self._eval(s, 2)
+
+    def dddq(self, s: np.ndarray | float) -> np.ndarray:
+        """Third derivative q‴(s), shape (P, n) [rad per path unit³].
+
+        Raises
+        ------
+        InvalidInputError
+            When the path's evaluator has no order 3 (a user's ``evaluate`` that stops at q″).
+        """
+        try:
+            return self._eval(s, 3)
+        except (IndexError, KeyError, NotImplementedError, ValueError) as exc:
+            raise InvalidInputError(
+                "path", self.name, f"its evaluator gives no third derivative q‴ (order 3): {exc}"
+            ) from exc
 
     def derivatives(self, s: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(q, q′, q″) at ``s``, each of shape (P, n): one pass for a spline path, three calls otherwise."""
@@ -238,7 +255,17 @@ class JointPath:
             rx, ry = ddx - hx, ddy - hy
             ddq1 = (j22 * rx - j12 * ry) / det
             ddq2 = (-j21 * rx + j11 * ry) / det
-            return np.stack([ddq1, ddq2], axis=1)
+            if order == 2:
+                return np.stack([ddq1, ddq2], axis=1)
+            # absolute link angles θ1 = q1, θ2 = q1 + q2: p = l1 e(θ1) + l2 e(θ2) with e(θ) = (cos θ, sin θ), so
+            # p‴ = Σ l_i (θ_i‴ e⊥_i − 3θ_i′θ_i″ e_i − θ_i′³ e⊥_i), e⊥ = (−sin θ, cos θ): solve for θ‴ with J
+            w12dd = ddq1 + ddq2
+            dddx, dddy = np.sin(theta) / r**2, -np.cos(theta) / r**2  # p‴
+            rx3 = dddx + l1 * (3 * dq1 * ddq1 * c1 - dq1**3 * s1) + l2 * (3 * w12 * w12dd * c12 - w12**3 * s12)
+            ry3 = dddy + l1 * (3 * dq1 * ddq1 * s1 + dq1**3 * c1) + l2 * (3 * w12 * w12dd * s12 + w12**3 * c12)
+            dddq1 = (j22 * rx3 - j12 * ry3) / det
+            dddq2 = (-j21 * rx3 + j11 * ry3) / det
+            return np.stack([dddq1, dddq2], axis=1)
 
         return cls(evaluate, 0.0, 2.0 * np.pi * r, 2, "circle")
 
@@ -301,7 +328,7 @@ class SplineEvaluator:
     with :meth:`all` giving q, q′ and q″ from one interval search and one Horner pass per point."""
 
     def __init__(self, spline: CubicSpline) -> None:
-        self._derivs = (spline, spline.derivative(1), spline.derivative(2))
+        self._derivs = (spline, spline.derivative(1), spline.derivative(2), spline.derivative(3))
         self._x = np.ascontiguousarray(spline.x, dtype=float)
         self._c = np.ascontiguousarray(spline.c, dtype=float)  # (4, m, n): c[i] multiplies (s − x_k)^(3 − i)
 

@@ -47,6 +47,10 @@ class Capabilities:
         Options without a default, which the caller must give.
     global_optimum : bool
         Its result is the global optimum of the discrete problem (an SOCP), not a greedy one.
+    checks_itself : bool
+        Its time law is not the constant-s̈ one (``jerk-scp``'s continuous s̈): it runs its own dense check, and
+        :func:`cvxtopp.solve` returns its result as it is (no path rescaling, no exchange rounds, no re-check of
+        the Problem's rows).
     """
 
     schemes: tuple[str, ...] = ("collocation", "interpolation", "midpoint")
@@ -57,6 +61,7 @@ class Capabilities:
     optional_sets: tuple[str, ...] = ()
     requires: tuple[str, ...] = ()
     global_optimum: bool = False
+    checks_itself: bool = False
 
     def summary(self) -> str:
         """One line for ``cvxtopp methods``."""
@@ -71,7 +76,10 @@ class Capabilities:
             parts.append(f"returns {'+'.join(self.sets)} sets{optional}")
         if self.requires:
             parts.append(f"requires {', '.join(self.requires)}")
-        parts.append("global optimum" if self.global_optimum else "greedy passes")
+        if self.checks_itself:
+            parts.append("sequential convex programming, its own dense check")
+        else:
+            parts.append("global optimum" if self.global_optimum else "greedy passes")
         return "; ".join(parts)
 
 
