@@ -14,8 +14,9 @@ parametric toolpaths with strict constraint satisfaction and certifiable feasibi
   C = b_1^{3/2}/(27Δ_0²), so q⃛_j = C(6q′_j + 54x q″_j + 27x² q‴_j); the block takes 3Δ_0/√b_1.
 
 :func:`check_law` is the dense check of such a law: joint jerk, torque (RNEA with Coulomb friction), joint
-velocity and acceleration at :data:`CHECK_POINTS` points per interval, each (interval, channel) near its limit
-refined to its local maximum by golden-section steps. It reads the robot, the path and the law, never the rows a
+velocity and acceleration at :data:`CHECK_POINTS` points per interval and on both sides of every path
+breakpoint (where a spline's q‴ jumps), each (interval, channel) near its limit refined to its local maximum by
+golden-section steps. It reads the robot, the path and the law, never the rows a
 formulation solved.
 """
 
@@ -29,7 +30,17 @@ from .errors import InvalidInputError
 from .problem import Problem
 from .trajectory import Trajectory
 
-__all__ = ["JerkLaw", "LawCheck", "check_law", "law_state", "joint_jerk", "CHECK_POINTS", "CHECK_LIMIT"]
+__all__ = [
+    "JerkLaw",
+    "LawCheck",
+    "check_law",
+    "knot_points",
+    "law_state",
+    "joint_jerk",
+    "sample_law",
+    "CHECK_POINTS",
+    "CHECK_LIMIT",
+]
 
 #: samples per interval of the dense check (both ends included)
 CHECK_POINTS = 33
@@ -38,6 +49,8 @@ CHECK_LIMIT = 1e-6
 #: (interval, channel) maxima within this of the limit are refined by golden-section steps
 REFINE_BAND = 1e-2
 REFINE_STEPS = 30
+#: the points beside a path breakpoint are this fraction of their interval away from it
+KNOT_SIDE = 1e-9
 #: Gauss–Legendre nodes of the time integral over a regular interval
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(16)
 
@@ -285,14 +298,30 @@ def _channels(
         ), (rest + moving, robot.torque_scale)
 
 
-def _excess(problem: Problem, law: JerkLaw, jerk_limits: np.ndarray, k: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """Relative excess per channel at offset x of interval k, shape (P, 4n) (torque: beyond the band over τmax)."""
+def _excess(
+    problem: Problem, law: JerkLaw, jerk_limits: np.ndarray, k: np.ndarray, x: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """(relative excess, ratio) per channel at offset x of interval k, each (P, 4n); the torque excess is the
+    excess beyond the band over τmax."""
     robot = problem.robot
     ratios, (tau, scale) = _channels(problem, law, jerk_limits, k, x)
     n = robot.dof
     out = ratios - 1.0
     out[:, n : 2 * n] = np.maximum(tau - robot.torque_upper, robot.torque_lower - tau) / scale
-    return out
+    return out, np.nan_to_num(ratios, nan=0.0)
+
+
+def knot_points(s: np.ndarray, breakpoints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(interval, offset) just before and just after each path breakpoint inside the grid, where q‴ of a spline
+    jumps: shape (2B,) each."""
+    h = np.diff(s)
+    knots = np.asarray(breakpoints, dtype=float)
+    knots = knots[(knots > s[0]) & (knots < s[-1])]
+    k = np.clip(np.searchsorted(s, knots, side="right") - 1, 0, h.shape[0] - 1)
+    off = KNOT_SIDE * h[k]
+    x = np.concatenate([knots - s[k] - off, knots - s[k] + off])
+    kk = np.concatenate([k, k])
+    return kk, np.clip(x, 0.0, h[kk])
 
 
 def check_law(problem: Problem, law: JerkLaw, jerk_limits: np.ndarray, points: int = CHECK_POINTS) -> LawCheck:
@@ -301,12 +330,12 @@ def check_law(problem: Problem, law: JerkLaw, jerk_limits: np.ndarray, points: i
     Parameters
     ----------
     problem : Problem
-        Supplies the robot (limits, friction) and the path (q′, q″, q‴).
+        Supplies the robot (limits, friction) and the path (q′, q″, q‴, breakpoints).
     law : JerkLaw
     jerk_limits : ndarray, shape (n,)
         |q⃛_j| ≤ J_j [rad/s³].
     points : int
-        Samples per interval, both ends included.
+        Samples per interval, both ends included; besides them both sides of every path breakpoint.
 
     Returns
     -------
@@ -317,59 +346,42 @@ def check_law(problem: Problem, law: JerkLaw, jerk_limits: np.ndarray, points: i
     theta = np.linspace(0.0, 1.0, points)
     k = np.repeat(np.arange(law.N), points)
     x = (h[:, None] * theta[None, :]).reshape(-1)
-    ratios, (tau, scale) = _channels(problem, law, jerk_limits, k, x)
-    excess = _excess(problem, law, jerk_limits, k, x)
+    excess, ratios = _excess(problem, law, jerk_limits, k, x)
     # refine each (interval, channel) whose sampled maximum is interior and near its limit
     ex3 = excess.reshape(law.N, points, 4 * n)
     imax = ex3.argmax(axis=1)
-    vmax = ex3.max(axis=1)
-    cand = np.argwhere((vmax > -REFINE_BAND) & (imax > 0) & (imax < points - 1))
-    refined = np.full((0,), -np.inf)
-    where_ref = np.zeros(0)
-    if cand.size:
-        kk, ch = cand[:, 0], cand[:, 1]
-        i = imax[kk, ch]
-        lo, hi = h[kk] * theta[i - 1], h[kk] * theta[i + 1]
-        g = 0.5 * (np.sqrt(5.0) - 1.0)
-        pick = np.arange(kk.size)
-        x1, x2 = hi - g * (hi - lo), lo + g * (hi - lo)
-        f1 = _excess(problem, law, jerk_limits, kk, x1)[pick, ch]
-        f2 = _excess(problem, law, jerk_limits, kk, x2)[pick, ch]
-        for _ in range(REFINE_STEPS):  # golden section: one new point per step
-            right = f1 < f2  # the maximum lies in [x1, hi]
-            lo, hi = np.where(right, x1, lo), np.where(right, hi, x2)
-            new = np.where(right, lo + g * (hi - lo), hi - g * (hi - lo))
-            f_new = _excess(problem, law, jerk_limits, kk, new)[pick, ch]
-            x1, f1, x2, f2 = (
-                np.where(right, x2, new),
-                np.where(right, f2, f_new),
-                np.where(right, new, x1),
-                np.where(right, f_new, f1),
-            )
-        xm = np.where(f1 > f2, x1, x2)
-        refined = _excess(problem, law, jerk_limits, kk, xm)[np.arange(kk.size), ch]
-        ratio_ref = _channels(problem, law, jerk_limits, kk, xm)[0][np.arange(kk.size), ch]
-        where_ref = law.s[kk] + xm
-        ratios_extra = (ch, ratio_ref)
-    else:
-        ratios_extra = (np.zeros(0, dtype=int), np.zeros(0))
+    cand = np.argwhere((ex3.max(axis=1) > -REFINE_BAND) & (imax > 0) & (imax < points - 1))
+    kk, ch = cand[:, 0], cand[:, 1]
+    i = imax[kk, ch]
+    lo, hi = h[kk] * theta[i - 1], h[kk] * theta[i + 1]
+    g = 0.5 * (np.sqrt(5.0) - 1.0)
+    pick = np.arange(kk.size)
+    x1, x2 = hi - g * (hi - lo), lo + g * (hi - lo)
+    f1 = _excess(problem, law, jerk_limits, kk, x1)[0][pick, ch]
+    f2 = _excess(problem, law, jerk_limits, kk, x2)[0][pick, ch]
+    for _ in range(REFINE_STEPS if kk.size else 0):  # golden section: one new point per step
+        right = f1 < f2  # the maximum lies in [x1, hi]
+        lo, hi = np.where(right, x1, lo), np.where(right, hi, x2)
+        new = np.where(right, lo + g * (hi - lo), hi - g * (hi - lo))
+        f_new = _excess(problem, law, jerk_limits, kk, new)[0][pick, ch]
+        x1, f1, x2, f2 = (
+            np.where(right, x2, new),
+            np.where(right, f2, f_new),
+            np.where(right, new, x1),
+            np.where(right, f_new, f1),
+        )
+    kb, xb = knot_points(law.s, problem.path.breakpoints)
+    kx = np.concatenate([k, kk, kb])
+    xx = np.concatenate([x, np.where(f1 > f2, x1, x2), xb])
+    excess, ratios = _excess(problem, law, jerk_limits, kx, xx)
 
     def kind(j0: int) -> tuple[float, float]:
         cols = slice(j0 * n, (j0 + 1) * n)
-        worst = float(np.max(excess[:, cols]))
-        ratio = float(np.max(np.nan_to_num(ratios[:, cols], nan=0.0)))
-        sel = (ratios_extra[0] >= j0 * n) & (ratios_extra[0] < (j0 + 1) * n)
-        if sel.any():
-            worst = max(worst, float(refined[sel].max()))
-            ratio = max(ratio, float(ratios_extra[1][sel].max()))
-        return worst, ratio
+        return float(np.max(excess[:, cols])), float(np.max(ratios[:, cols]))
 
     (ej, rj), (et, rt), (ev, rv), (ea, ra) = (kind(i) for i in range(4))
     flat = int(np.argmax(excess.max(axis=1)))
-    where = float(law.s[k[flat]] + x[flat])
-    if refined.size and float(refined.max()) > float(excess.max()):
-        where = float(where_ref[int(np.argmax(refined))])
-    return LawCheck(ej, et, ev, ea, rj, rt, rv, ra, where)
+    return LawCheck(ej, et, ev, ea, rj, rt, rv, ra, float(law.s[kx[flat]] + xx[flat]))
 
 
 def sample_law(problem: Problem, law: JerkLaw, dt: float) -> Trajectory:

@@ -176,7 +176,9 @@ def _peer_toppra(problem: Problem, scheme: str = "collocation") -> tuple[np.ndar
     return np.asarray(sd, dtype=float) ** 2, code, build, solve, 0
 
 
-def _copp_robot(problem: Problem):  # returns copp_py.Robot
+def copp_robot(problem: Problem, dddq: np.ndarray | None = None):  # returns copp_py.Robot
+    """copp-py's robot on ``problem``'s grid: q, q′, q″ (and q‴ when given, shape (N+1, n)) at the nodes, pinocchio
+    RNEA as its inverse dynamics, our torque and finite velocity limits."""
     import copp_py as copp
     import pinocchio as pin
 
@@ -188,7 +190,7 @@ def _copp_robot(problem: Problem):  # returns copp_py.Robot
 
     crobot = copp.Robot(robot.dof, inverse_dynamics=inv_dyn)
     crobot.append_s(problem.s)
-    crobot.set_q(problem.nodes.q, problem.nodes.dq, problem.nodes.ddq, 0)
+    crobot.set_q(problem.nodes.q, problem.nodes.dq, problem.nodes.ddq, 0, dddq=dddq)
     crobot.add_torque_limits(robot.torque_upper, robot.torque_lower, start_idx_s=0)
     vel = robot.velocity_limits
     if np.isfinite(vel).any():
@@ -201,7 +203,7 @@ def _peer_copp_ra(problem: Problem) -> tuple[np.ndarray, str, float, float, int]
     import copp_py as copp
 
     t0 = time.perf_counter()
-    crobot = _copp_robot(problem)
+    crobot = copp_robot(problem)
     # unused-ignore: without copp_py installed there is nothing to ignore
     prob = copp.solver.topp2_ra.Problem(  # type: ignore[attr-defined, unused-ignore]  # stubs lack the re-export
         crobot.constraints, idx_s_interval=(0, problem.N), a_boundary=(problem.b_start, problem.b_end)
@@ -216,7 +218,7 @@ def _peer_copp_socp(problem: Problem) -> tuple[np.ndarray, str, float, float, in
     import copp_py as copp
 
     t0 = time.perf_counter()
-    crobot = _copp_robot(problem)
+    crobot = copp_robot(problem)
     # unused-ignore: without copp_py installed there is nothing to ignore
     prob = copp.solver.copp2_socp.Problem(  # type: ignore[attr-defined, unused-ignore]  # stubs lack the re-export
         crobot, [copp.objective.Time(1.0)], idx_s_interval=(0, problem.N), a_boundary=(problem.b_start, problem.b_end)

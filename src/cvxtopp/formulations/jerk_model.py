@@ -4,8 +4,8 @@ linearised through parameters.
 Variables (see :mod:`cvxtopp.jerk_law` for the time law): b_k = ṡ² and a_k = s̈ at the nodes k = 0…N, with
 b_0 = b_N = a_0 = a_N = 0, the end blocks b_1 = 1.5Δ_0 a_1 and b_{N−1} = −1.5Δ_{N−1} a_{N−1}, and
 b_{k+1} = b_k + Δ_k(a_k + a_{k+1}) on the regular intervals. At the row points (both ends and the interior
-points :data:`THETAS` of every regular interval; :data:`BLOCK_POINTS` points of each end block) b(s), s̈(s) and
-c_k = ds̈/ds are linear in (b, a), and so are:
+points :data:`THETAS` of every regular interval, both sides of every path breakpoint in one; :data:`BLOCK_POINTS`
+points of each end block) b(s), s̈(s) and c_k = ds̈/ds are linear in (b, a), and so are:
 
 * torque τ = m·s̈ + c·b + g + f_c·sign(q′) within [τ_lower, τ_upper] (over τmax), joint velocity q′²b ≤ v²,
   joint acceleration |q′s̈ + q″b| ≤ α, and b ≥ 0;
@@ -32,7 +32,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..dynamics import path_coefficients
-from ..jerk_law import JerkLaw, law_state
+from ..jerk_law import JerkLaw, knot_points, law_state
 from ..problem import Problem
 from .base import CvxpySolve, SolveOutcome
 
@@ -59,12 +59,16 @@ class _Points:
     theta: np.ndarray
 
 
-def _regular_points(s: np.ndarray) -> _Points:
+def _regular_points(s: np.ndarray, breakpoints: np.ndarray) -> _Points:
+    """THETAS on every regular interval, and both sides of the path breakpoints that fall in one."""
     h = np.diff(s)
     n = h.shape[0]
     k = np.repeat(np.arange(1, n - 1), len(THETAS))
-    theta = np.tile(np.asarray(THETAS), n - 2)
-    return _Points(k=k, x=theta * h[k], theta=theta)
+    x = np.tile(np.asarray(THETAS), n - 2) * h[k]
+    kb, xb = knot_points(s, breakpoints)
+    regular = (kb >= 1) & (kb <= n - 2)
+    k, x = np.concatenate([k, kb[regular]]), np.concatenate([x, xb[regular]])
+    return _Points(k=k, x=x, theta=x / h[k])
 
 
 def _maps(s: np.ndarray, pts: _Points) -> tuple[sp.csr_matrix, sp.csr_matrix, sp.csr_matrix, sp.csr_matrix]:
@@ -123,7 +127,7 @@ class JerkModel:
         n_int, n = h.shape[0], robot.dof
         size = n_int + 1
         self.problem, self.jerk_limits = problem, np.asarray(jerk_limits, dtype=float)
-        self.points = pts = _regular_points(s)
+        self.points = pts = _regular_points(s, path.breakpoints)
         bb, ba, aa, cc = _maps(s, pts)
         self._bb, self._ba = bb, ba
         coef = path_coefficients(robot, path, s[pts.k] + pts.x)

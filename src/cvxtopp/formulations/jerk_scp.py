@@ -12,11 +12,12 @@ The loop (each subproblem the one CVXPY model of :mod:`.jerk_model`, compiled on
    points. The dense check of the new law decides; where it finds an excess between the row points (or from the
    solver's tolerance) above :data:`~cvxtopp.jerk_law.CHECK_LIMIT`, the law is time-scaled by the λ < 1 that
    removes it (:meth:`~cvxtopp.jerk_law.LawCheck.scaling`). So **every iterate passes the dense check**.
-3. Stop when the exact duration changes by ≤ ``tol``·T (``converged``) or rises (``rose``: the solver's accuracy
-   floor; the best iterate is kept). After ``max_iter`` subproblems without either, :class:`JerkScpError`
-   (a :class:`~cvxtopp.errors.SolverError`) is raised, carrying the best iterate as ``best``; a subproblem
-   the solver does not solve raises :class:`~cvxtopp.errors.SolverError` with its status. Nothing is returned
-   silently.
+3. Linearise at the latest iterate and repeat. Stop when the exact duration changes by ≤ ``tol``·T
+   (``converged``) or has risen :data:`MAX_RISES` times (``rose``: a time scaling after a solve, or the chord
+   objective, can cost more than the solve gained); the best iterate is returned. After ``max_iter``
+   subproblems without either, :class:`JerkScpError` (a :class:`~cvxtopp.errors.SolverError`) is raised,
+   carrying the best iterate as ``best``; a subproblem the solver does not solve raises
+   :class:`~cvxtopp.errors.SolverError` with its status. Nothing is returned silently.
 
 What is guaranteed: the returned law passes the dense check (jerk, torque with Coulomb friction, joint velocity
 and acceleration at 33 points per interval, local maxima refined; ``JerkResult.check``); its duration is exact
@@ -51,11 +52,24 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
-__all__ = ["JerkScpOptions", "JerkResult", "JerkScpError", "solve_jerk_scp", "METHOD", "SCALE_MARGIN"]
+__all__ = [
+    "JerkScpOptions",
+    "JerkResult",
+    "JerkScpError",
+    "solve_jerk_scp",
+    "METHOD",
+    "SCALE_MARGIN",
+    "RISE_FLOOR",
+    "MAX_RISES",
+]
 
 METHOD = "jerk-scp"
 #: a time scaling that removes an excess aims this far inside the limits, relative
 SCALE_MARGIN = 1e-9
+#: a duration that rises by more than this, relative, counts as a rise (smaller changes are the solver's floor)
+RISE_FLOOR = 1e-9
+#: the iterations stop ("rose") at the MAX_RISES-th rise; the best iterate is returned
+MAX_RISES = 3
 
 
 @dataclass(frozen=True)
@@ -215,7 +229,7 @@ def solve_jerk_scp(problem: Problem, solver: str | None, opts: JerkScpOptions, s
     model = JerkModel(problem, limits, name, dict(settings.solver_options))
     build_s, solve_s, check_s, iters = model.solver.build_time_s, 0.0, 0.0, 0
     history: list[float] = []
-    scaled = 0
+    scaled = rises = 0
 
     def step(stage: int) -> tuple[JerkLaw, LawCheck]:
         nonlocal solve_s, check_s, iters, scaled
@@ -236,15 +250,16 @@ def solve_jerk_scp(problem: Problem, solver: str | None, opts: JerkScpOptions, s
     best = (law, check)
     stop = ""
     for it in range(1, opts.max_iter + 1):
-        model.linearise(best[0])
+        previous = law.duration
+        model.linearise(law)
         law, check = step(it)
-        previous = best[0].duration
-        if law.duration < previous:
+        if law.duration < best[0].duration:
             best = (law, check)
         if abs(law.duration - previous) <= opts.tol * previous:
             stop = "converged"
-        elif law.duration > previous:
-            stop = "rose"
+        elif law.duration > previous * (1.0 + RISE_FLOOR):
+            rises += 1
+            stop = "rose" if rises >= MAX_RISES else ""
         if stop:
             break
     law, check = best
