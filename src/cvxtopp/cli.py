@@ -235,6 +235,9 @@ def make_parser() -> argparse.ArgumentParser:
     solve.add_argument("--smooth", default="none", help="none | bezier | improved-bezier")
     solve.add_argument("--max-jump", type=float, default=None, help="δ for --method smooth-socp")
     solve.add_argument(
+        "--jerk-limit", default=None, metavar="J1,…", help="joint jerk limits [rad/s³] for --method jerk-scp"
+    )
+    solve.add_argument(
         "--option", action="append", default=[], metavar="NAME=VALUE", help="a method option (see cvxtopp methods)"
     )
     solve.add_argument(
@@ -290,6 +293,7 @@ def make_parser() -> argparse.ArgumentParser:
 def _solve_command(args: argparse.Namespace) -> int:
     from . import metrics
     from .api import solve
+    from .formulations import get_method
     from .problem import Problem
 
     robot = apply_limit_options(build_robot(args.robot, args.torque_limit), args)
@@ -298,6 +302,9 @@ def _solve_command(args: argparse.Namespace) -> int:
     options = _assignments(args.option, "--option")
     if args.max_jump is not None:
         options["max_jump"] = args.max_jump
+    jerk = parse_vector("--jerk-limit", args.jerk_limit, robot.dof)
+    if jerk is not None:
+        options["jerk_limits"] = tuple(float(v) for v in jerk)
     settings: dict[str, object] = {}
     solver_options: dict[str, object] = {}
     for name, value in _assignments(args.setting, "--setting").items():
@@ -319,7 +326,10 @@ def _solve_command(args: argparse.Namespace) -> int:
     values = {
         "torque_jump": metrics.torque_jump(solved, result.profile),
         "torque_rate": metrics.torque_rate(solved, traj),
-        "grid_violation": metrics.grid_violation(solved, result.profile),
+        # a method with its own time law (jerk-scp) checks it itself: its worst excess bounds the grid's
+        "grid_violation": max(result.continuous_excess, 0.0)
+        if get_method(result.method).capabilities.checks_itself
+        else metrics.grid_violation(solved, result.profile),
         "continuous_violation": metrics.result_continuous_violation(result),
     }
     if args.trajectory_csv:

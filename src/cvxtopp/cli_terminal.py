@@ -98,6 +98,7 @@ def on_sigterm_raise() -> object:
 #: is not the value refused
 FLAG_OF = {
     "max_jump": ("--max-jump", False),
+    "jerk_limits": ("--jerk-limit", True),
     "dt": ("--dt", False),
     "grid": ("--grid", False),
     "scheme": ("--scheme", False),
