@@ -34,6 +34,7 @@ PLACE = {
     "cvxtopp.scaling": "problem",
     "cvxtopp.certify": "problem",
     "cvxtopp.wellposed": "problem",
+    "cvxtopp.jerk_law": "problem",
     "cvxtopp.formulations": "formulations",
     "cvxtopp.smoothing": "smoothing",
     "cvxtopp.api": "smoothing",

@@ -71,3 +71,13 @@ GREEDY_GAP_FLAG = 0.5
 
 #: a certified result's largest excess of any limit between grid points (cvxtopp.feasibility.CONTINUOUS_LIMIT)
 CONTINUOUS_LIMIT = 1e-6
+#: jerk-scp: the independent dense check of the returned law (joint jerk, torque) against the limits, relative.
+JERK_DENSE_REL = 1e-6
+#: jerk-scp's duration against copp-py's copp3_socp (iterated) on the same grid, relative: within 1 % or shorter.
+JERK_COPP3_REL = 1e-2
+#: jerk-scp against the closed-form minimum time of a jerk-only rest-to-rest motion (bang-bang jerk):
+#: T* ≤ T ≤ (1 + this)·T*; the discretised law approaches the continuous one as N grows.
+JERK_CLOSED_FORM_REL = 2e-2
+#: a finite difference of q̈(t) (central, from the trajectory's samples) against the law's q⃛(t), relative to
+#: the jerk limit, away from the nodes (where q⃛ jumps).
+JERK_FD_REL = 1e-3

@@ -25,6 +25,7 @@ of T, exact as Δ → 0. The jerk rows' parameters (α, β) = (3/(2√b̄), 1/(2
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
@@ -48,6 +49,9 @@ BLOCK_JERK_POINTS = 65
 FREE_ALPHA = 1e8
 #: b̄ is floored at this times max b̄ before the tangent is taken
 B_FLOOR_REL = 1e-10
+#: CVXPY's notice that it canonicalises this model with its SciPy backend (the model's element-wise rows): not
+#: a user's concern
+CANON_NOTICE = "The problem includes expressions that don't support CPP backend"
 
 
 @dataclass(frozen=True)
@@ -163,7 +167,9 @@ class JerkModel:
         ends = 3.0 * h[0] * cp.inv_pos(e[1]) + 3.0 * h[-1] * cp.inv_pos(e[n_int - 1])
         self.cvx = cp.Problem(cp.Minimize(halves + ends), cons)
         self.linearise(None)
-        self.solver = CvxpySolve(self.cvx, solver, solver_options)
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message=CANON_NOTICE)
+            self.solver = CvxpySolve(self.cvx, solver, solver_options)
 
     def _limit_rows(
         self,
@@ -255,7 +261,9 @@ class JerkModel:
 
     def solve(self) -> SolveOutcome:
         """Solve with the current tangents."""
-        return self.solver.solve()
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message=CANON_NOTICE)
+            return self.solver.solve()
 
     def law(self) -> JerkLaw:
         """The law of the last solution, with b recomputed from s̈ (:meth:`JerkLaw.consistent`)."""
