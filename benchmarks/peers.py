@@ -10,6 +10,7 @@ Usage::
 
     python benchmarks/peers.py                    # N ∈ {100, 1000, 10000}, writes reports/performance.md + figure
     python benchmarks/peers.py --grids 100 1000 --repeats 3 --out /tmp/perf
+    python benchmarks/peers.py --jerk-only        # only jerk-scp against copp3_socp: writes reports/jerk.md
 
 Robot: UR5 from example-robot-data (``pip install 'cvxtopp[robots]'``) with its URDF effort limits, else the
 shipped 6-DoF ``arm6`` URDF; velocity limits off (torque only) so that every tool solves the same problem.
@@ -54,6 +55,7 @@ import pinocchio as pin
 
 import cvxtopp as ct
 from cvxtopp.trajectory import atomic_write_text
+from jerk_peers import jerk_section, measure_jerk
 
 log = logging.getLogger("cvxtopp.benchmarks.peers")
 
@@ -344,7 +346,9 @@ def _cold_start_section(report_file: Path) -> list[str]:
     return ["", COLD_BEGIN + block + COLD_END]
 
 
-def report(table: dict, grids: list[int], repeats: int, notes: list[str], robot: str, out_dir: Path) -> Path:
+def report(
+    table: dict, grids: list[int], repeats: int, notes: list[str], robot: str, out_dir: Path, extra: list[str] = ()
+) -> Path:
     names = list(dict.fromkeys(name for name, _ in table))
     lines = [
         "# Performance: cvxtopp against toppra and copp-py",
@@ -407,6 +411,7 @@ def report(table: dict, grids: list[int], repeats: int, notes: list[str], robot:
         "",
         "Exponents are the log-log slope of the best time between N = 1000 and N = 10000.",
     ]
+    lines += ["", *extra] if extra else []
     if notes:
         lines += ["", "## Notes", ""] + [f"- {n}" for n in notes]
     notes_link = Path(os.path.relpath(PERFORMANCE_NOTES, out_dir.resolve())).as_posix()
@@ -429,13 +434,34 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--out", type=Path, default=REPO / "reports")
     parser.add_argument("--max-n", action="append", default=[], metavar="TOOL=N", help="skip TOOL above N")
+    parser.add_argument("--jerk-n", type=int, default=100, help="N of the jerk section (jerk-scp against copp3)")
+    parser.add_argument(
+        "--jerk-only", action="store_true", help="run only the jerk section and write OUT/jerk.md (about a minute)"
+    )
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     warnings.simplefilter("ignore")  # solver and greedy-pass warnings would drown the table; statuses are in it
     logging.getLogger("toppra").setLevel(logging.ERROR)
+    jerk_repeats = min(args.repeats, 3)
+    rows, jerk_notes = measure_jerk(args.jerk_n, jerk_repeats)
+    jerk_lines = jerk_section(rows, jerk_notes, jerk_repeats)
+    if args.jerk_only:
+        target = args.out / "jerk.md"
+        args.out.mkdir(parents=True, exist_ok=True)
+        head = [
+            "# Jerk limits: cvxtopp jerk-scp against copp-py copp3_socp",
+            "",
+            f"Written by `python benchmarks/peers.py --jerk-only` on {datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC"
+            f" ({os.cpu_count()} logical CPUs, load average {', '.join(f'{x:.2f}' for x in os.getloadavg())} at the"
+            f" end). Versions: {_versions()}.",
+            "",
+        ]
+        atomic_write_text(target, "\n".join(head + jerk_lines[2:]) + "\n")
+        print(target)  # a script, not the library
+        return 0
     skip = {**DEFAULT_MAX_N, **{k: int(v) for k, v in (item.rsplit("=", 1) for item in args.max_n)}}
     table, notes, robot = measure(args.grids, args.repeats, skip)
-    target = report(table, args.grids, args.repeats, notes, robot, args.out)
+    target = report(table, args.grids, args.repeats, notes, robot, args.out, extra=jerk_lines)
     print(target)  # a script, not the library
     return 0
 

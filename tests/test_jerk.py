@@ -203,3 +203,28 @@ def test_no_convergence_raises_with_the_best_iterate() -> None:
     assert isinstance(info.value, SolverError)
     best = info.value.best
     assert best.check is not None and best.check.passed and np.isfinite(best.duration)
+
+
+def test_readme_jerk_example_runs_verbatim(capsys: pytest.CaptureFixture[str]) -> None:
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    block = next(b for b in re.findall(r"```python\n(.*?)```", text, flags=re.S) if "jerk-scp" in b)
+    exec(compile(block, "README.md", "exec"), {})
+    duration, stop, excess = capsys.readouterr().out.split()
+    assert float(duration) > 0 and stop in ("converged", "rose") and float(excess) <= JERK_DENSE_REL
+
+
+def test_cli_jerk_limit(capsys: pytest.CaptureFixture[str]) -> None:
+    import json
+
+    from cvxtopp.cli import main
+
+    args = ["solve", "--robot", "two-link", "--path", "circle", "--method", "jerk-scp", "--grid", "30"]
+    assert main([*args, "--jerk-limit", "50", "--json"]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    assert payload["method"] == "jerk-scp" and payload["feasibility"] == "certified"
+    assert payload["continuous_violation"] <= JERK_DENSE_REL
+    assert main([*args, "--jerk-limit", "50,50,50"]) == 2
+    assert "--jerk-limit" in capsys.readouterr().err

@@ -13,7 +13,18 @@ from cvxtopp.formulations.options import SmoothSocpOptions, parse
 from cvxtopp.problem import SCHEMES
 
 METHODS = sorted(methods())
-REQUIRED = {"smooth-socp": {"max_jump": 0.2}}
+REQUIRED: dict[str, dict[str, object]] = {"smooth-socp": {"max_jump": 0.2}, "jerk-scp": {"jerk_limits": (50.0,)}}
+#: the CLI flags that give a method its required options
+REQUIRED_FLAGS = {"smooth-socp": ["--max-jump", "0.2"], "jerk-scp": ["--jerk-limit", "50"]}
+
+
+def _float_option(method: str) -> str:
+    """A float-typed option of ``method`` (every method has one)."""
+    import typing
+
+    options = get_method(method).options
+    hints = typing.get_type_hints(options)
+    return next(f.name for f in dataclasses.fields(options) if hints[f.name] is float)
 
 
 @pytest.fixture(scope="module")
@@ -33,14 +44,15 @@ def test_an_unknown_option_names_itself_and_lists_the_valid_ones(small: ct.Probl
 
 @pytest.mark.parametrize("method", METHODS)
 def test_an_option_of_the_wrong_type_is_refused(small: ct.Problem, method: str) -> None:
+    name = _float_option(method)
     with pytest.raises(ct.InvalidInputError) as info:
-        ct.solve(small, method, ccp_tol="tight", **REQUIRED.get(method, {}))
-    assert info.value.field == "ccp_tol" and "float" in info.value.reason
+        ct.solve(small, method, **{name: "tight"}, **REQUIRED.get(method, {}))
+    assert info.value.field == name and "float" in info.value.reason
 
 
 @pytest.mark.parametrize("method", METHODS)
 def test_the_cli_refuses_a_bad_option_with_one_line(capsys, method: str) -> None:
-    extra = ["--max-jump", "0.2"] if method in REQUIRED else []
+    extra = REQUIRED_FLAGS.get(method, [])
     code = main(["solve", "--robot", "two-link", "--path", "circle", "--grid", "30", "--method", method,
                  *extra, "--option", "colour=red"])  # fmt: skip
     err = capsys.readouterr().err.strip()

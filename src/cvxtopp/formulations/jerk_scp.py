@@ -147,8 +147,8 @@ class JerkScpError(SolverError):
             METHOD,
             solver,
             "not converged",
-            detail=f"duration still changing after {iterations} iterations (best T = {best.duration:.9g} s);"
-            " raise max_iter or tol",
+            detail=f"the duration still changes after max_iter={iterations} linearised subproblems"
+            f" (best T = {best.duration:.9g} s, in .best); raise max_iter or tol",
         )
 
 
