@@ -48,7 +48,7 @@ CHECK_POINTS = 33
 CHECK_LIMIT = 1e-6
 #: (interval, channel) maxima within this of the limit are refined by golden-section steps
 REFINE_BAND = 1e-2
-REFINE_STEPS = 30
+REFINE_STEPS = 20
 #: the points beside a path breakpoint are this fraction of their interval away from it
 KNOT_SIDE = 1e-9
 #: Gauss–Legendre nodes of the time integral over a regular interval
@@ -283,8 +283,9 @@ def _channels(
     dq = dqs * sd[:, None]
     ddq = dqs * sdd[:, None] + ddqs * (sd**2)[:, None]
     jerk = dqs * sddd[:, None] + 3.0 * ddqs * (sd * sdd)[:, None] + dddqs * (sd**3)[:, None]
-    rest = robot.inverse_dynamics(q, np.zeros_like(q), np.zeros_like(q)) + robot.friction_torque(dq)
-    moving = robot.inverse_dynamics(q, dq, ddq) - robot.inverse_dynamics(q, np.zeros_like(q), np.zeros_like(q))
+    gravity = robot.inverse_dynamics(q, np.zeros_like(q), np.zeros_like(q))
+    rest = gravity + robot.friction_torque(dq)
+    moving = robot.inverse_dynamics(q, dq, ddq) - gravity
     room = np.where(moving > 0, robot.torque_upper - rest, rest - robot.torque_lower)
     with np.errstate(divide="ignore", invalid="ignore"):
         torque = np.where(room > 0, np.abs(moving) / np.where(room > 0, room, 1.0), np.where(moving != 0, np.inf, 0.0))

@@ -156,7 +156,10 @@ class JerkModel:
         jerk = lin @ a + lb @ b
         room = self.alpha - cp.multiply(self.beta, rep_b[0] @ b + rep_b[1] @ a)
         cons += [jerk <= room, -jerk <= room]
-        cons += self._limit_rows(coef.dq, coef.ddq, coef.m, coef.c, coef.g, (bb, ba, aa), b, a)
+        # torque, velocity and acceleration are continuous: a node's rows once (θ = 1 is the next interval's θ = 0)
+        once = pts.theta < 1.0
+        maps = (bb[once], ba[once], aa[once])
+        cons += self._limit_rows(coef.dq[once], coef.ddq[once], coef.m[once], coef.c[once], coef.g[once], maps, b, a)
         cons += self._block_rows(b, a)
         # the approximate duration
         e = cp.Variable(size, name="e")
