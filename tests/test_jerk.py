@@ -225,6 +225,6 @@ def test_cli_jerk_limit(capsys: pytest.CaptureFixture[str]) -> None:
     assert main([*args, "--jerk-limit", "50", "--json"]) == 0
     payload = json.loads(capsys.readouterr().out)
     assert payload["method"] == "jerk-scp" and payload["feasibility"] == "certified"
-    assert payload["continuous_violation"] <= JERK_DENSE_REL
+    assert payload["continuous_violation"] <= JERK_DENSE_REL and payload["torque_jump"] == 0.0
     assert main([*args, "--jerk-limit", "50,50,50"]) == 2
     assert "--jerk-limit" in capsys.readouterr().err

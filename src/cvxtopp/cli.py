@@ -323,12 +323,13 @@ def _solve_command(args: argparse.Namespace) -> int:
             result = smooth(result, method=args.smooth)
     traj = result.trajectory(dt=args.dt)
     solved = result.problem  # the grid of the returned profile (refined around the switches when certified)
+    own_law = get_method(result.method).capabilities.checks_itself  # jerk-scp: s̈ continuous, no τ jump from the law
     values = {
-        "torque_jump": metrics.torque_jump(solved, result.profile),
+        "torque_jump": 0.0 if own_law else metrics.torque_jump(solved, result.profile),
         "torque_rate": metrics.torque_rate(solved, traj),
-        # a method with its own time law (jerk-scp) checks it itself: its worst excess bounds the grid's
+        # a method with its own time law checks it itself: its worst excess bounds the grid's
         "grid_violation": max(result.continuous_excess, 0.0)
-        if get_method(result.method).capabilities.checks_itself
+        if own_law
         else metrics.grid_violation(solved, result.profile),
         "continuous_violation": metrics.result_continuous_violation(result),
     }
