@@ -90,7 +90,7 @@ def measure_jerk(N: int, repeats: int) -> tuple[list[JerkRow], list[str]]:
                 len(ours.history),
                 ours.iterations,
                 min(ours_s),
-                ours.check.worst if ours.check is not None else float("nan"),
+                ours.check.worst,
                 peer.duration,
                 len(peer.history),
                 peer.iterations,

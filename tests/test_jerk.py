@@ -109,6 +109,8 @@ def test_trajectory_jerk_matches_finite_differences(circle: tuple[ct.Problem, Je
     dt = 1e-4
     traj = result.trajectory(dt=dt)
     assert traj.t[-1] == pytest.approx(result.duration, rel=1e-12)
+    nodes = result.law.times()  # s(t) at the node times gives the nodes back
+    assert np.abs(result.law.at_times(nodes) - problem.s).max() <= 1e-9 * problem.s[-1]
     assert traj.s[0] == problem.s[0] and traj.s[-1] == problem.s[-1]
     fd = (traj.ddq[2:] - traj.ddq[:-2]) / (2 * dt)
     s = traj.s[1:-1]
@@ -202,7 +204,7 @@ def test_no_convergence_raises_with_the_best_iterate() -> None:
         ct.solve(problem, "jerk-scp", jerk_limits=CIRCLE_J, max_iter=1)
     assert isinstance(info.value, SolverError)
     best = info.value.best
-    assert best.check is not None and best.check.passed and np.isfinite(best.duration)
+    assert best.check.passed and np.isfinite(best.duration)
 
 
 def test_readme_jerk_example_runs_verbatim(capsys: pytest.CaptureFixture[str]) -> None:

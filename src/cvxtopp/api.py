@@ -87,6 +87,8 @@ def solve(
         ``"inaccurate"`` with a note (what is exceeded, by how much, the remedy) and an
         :class:`~cvxtopp.formulations.base.InaccurateWarning`, whatever the solver said — or, when the exact
         diagnosis of its rows finds no admissible time law, raises that :class:`~cvxtopp.errors.InfeasibleError`.
+        A method whose capabilities say ``checks_itself`` (``jerk-scp``: its own continuous-s̈ law and dense
+        check) is returned as it is, without path rescaling, exchange rounds or that re-check.
     """
     from .scaling import solve_normalised  # solves on s/λ with max|q′| = 1 when that is better conditioned
 

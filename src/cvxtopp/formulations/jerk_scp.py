@@ -34,7 +34,7 @@ import dataclasses
 import logging
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -101,7 +101,7 @@ class JerkScpOptions:
             raise InvalidInputError("max_iter", self.max_iter, "must be >= 1")
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, kw_only=True)
 class JerkResult(Result):
     """A :class:`~cvxtopp.result.Result` whose time law is a :class:`~cvxtopp.jerk_law.JerkLaw`.
 
@@ -121,11 +121,11 @@ class JerkResult(Result):
         How many iterates were time-scaled to pass the dense check.
     """
 
-    law: JerkLaw = field(default_factory=lambda: JerkLaw(np.arange(4.0), np.zeros(4), np.zeros(4)))
-    jerk_limits: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    check: LawCheck | None = None
-    scp_stop: str = "converged"
-    scaled: int = 0
+    law: JerkLaw
+    jerk_limits: np.ndarray
+    check: LawCheck
+    scp_stop: str
+    scaled: int
 
     @property
     def duration(self) -> float:
