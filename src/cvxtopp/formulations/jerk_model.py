@@ -20,7 +20,8 @@ points of each end block) b(s), s̈(s) and c_k = ds̈/ds are linear in (b, a), a
 The objective is the duration with b replaced on each half of a regular interval by its chord
 (2h/(√b + √b′) per half, Verscheure et al. 2009), plus 3Δ/√b of the two end blocks: a convex approximation
 of T, exact as Δ → 0. The jerk rows' parameters (α, β) = (3/(2√b̄), 1/(2b̄^{3/2})) are set with
-:meth:`JerkModel.linearise`; ``α`` = :data:`FREE_ALPHA`, ``β`` = 0 drops them (the first, jerk-free solve).
+:meth:`JerkModel.linearise`; ``α`` = :data:`FREE_ALPHA`, ``β`` = 0 leaves only the loose bound |L_j|/J_j ≤ α
+(the first solve, whose law need only keep the other limits: the loop time-scales it within the jerk limits).
 """
 
 from __future__ import annotations
@@ -45,8 +46,9 @@ THETAS = (0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0)
 BLOCK_POINTS = 8
 #: the points of an end block where its exact jerk bound on b_1 is evaluated (θ = 0 included)
 BLOCK_JERK_POINTS = 65
-#: the jerk rows' α when they are dropped (|L_j|/J_j ≤ this)
-FREE_ALPHA = 1e8
+#: the jerk rows' α in the first solve (|L_j|/J_j ≤ this): loose, and small enough to keep the problem well
+#: conditioned
+FREE_ALPHA = 1e3
 #: b̄ is floored at this times max b̄ before the tangent is taken
 B_FLOOR_REL = 1e-10
 #: CVXPY's notice that it canonicalises this model with its SciPy backend (the model's element-wise rows): not
@@ -247,7 +249,7 @@ class JerkModel:
         return rows
 
     def linearise(self, law: JerkLaw | None) -> None:
-        """Set the jerk rows' tangents at ``law``'s b at the row points (None: drop the jerk rows)."""
+        """Set the jerk rows' tangents at ``law``'s b at the row points (None: the loose first-solve bound)."""
         n = self.problem.robot.dof
         size = self.points.k.shape[0] * n
         if law is None:

@@ -3,10 +3,11 @@ programming on the continuous-s̈ law of :mod:`cvxtopp.jerk_law`.
 
 The loop (each subproblem the one CVXPY model of :mod:`.jerk_model`, compiled once, its tangents re-set):
 
-1. Solve without jerk rows (torque, velocity, acceleration and the end blocks' exact jerk bound only). Its law
-   keeps every limit but jerk; the dense check (:func:`cvxtopp.jerk_law.check_law`) measures its largest jerk
-   ratio ρ, and the law is time-scaled by λ = ρ^{−1/3} (ṡ → λṡ: jerk × λ³, torque beyond its rest value × λ²,
-   so a law within the torque limits stays within them). This is the first iterate, feasible.
+1. Solve with the jerk rows loosened (|L_j|/J_j ≤ :data:`~.jerk_model.FREE_ALPHA`; torque, velocity,
+   acceleration and the end blocks' exact jerk bound as always). Its law keeps every limit but jerk; the dense
+   check (:func:`cvxtopp.jerk_law.check_law`) measures its largest jerk ratio ρ, and the law is time-scaled by
+   λ = ρ^{−1/3} (ṡ → λṡ: jerk × λ³, torque beyond its rest value × λ², so a law within the torque limits stays
+   within them). This is the first iterate, feasible.
 2. Linearise the jerk rows at the iterate (tangent of 1/√b, an inner approximation exact at the iterate) and
    solve: the iterate is feasible for the subproblem, and its optimum keeps the true jerk rows at the row
    points. The dense check of the new law decides; where it finds an excess between the row points (or from the
@@ -231,7 +232,7 @@ def solve_jerk_scp(problem: Problem, solver: str | None, opts: JerkScpOptions, s
     history: list[float] = []
     scaled = rises = 0
 
-    def step(stage: int) -> tuple[JerkLaw, LawCheck]:
+    def step(stage: int) -> tuple[JerkLaw, LawCheck, bool]:
         nonlocal solve_s, check_s, iters, scaled
         outcome = model.solve()
         solve_s += outcome.seconds
@@ -244,17 +245,17 @@ def solve_jerk_scp(problem: Problem, solver: str | None, opts: JerkScpOptions, s
         check_s += time.perf_counter() - t0
         scaled += int(was_scaled)
         history.append(law.duration)
-        return law, check
+        return law, check, outcome.inaccurate
 
-    law, check = step(0)  # jerk-free: the time scaling makes it the first feasible iterate
-    best = (law, check)
+    law, check, inaccurate = step(0)  # jerk-free: the time scaling makes it the first feasible iterate
+    best = (law, check, inaccurate)
     stop = ""
     for it in range(1, opts.max_iter + 1):
         previous = law.duration
         model.linearise(law)
-        law, check = step(it)
+        law, check, inaccurate = step(it)
         if law.duration < best[0].duration:
-            best = (law, check)
+            best = (law, check, inaccurate)
         if abs(law.duration - previous) <= opts.tol * previous:
             stop = "converged"
         elif law.duration > previous * (1.0 + RISE_FLOOR):
@@ -262,14 +263,14 @@ def solve_jerk_scp(problem: Problem, solver: str | None, opts: JerkScpOptions, s
             stop = "rose" if rises >= MAX_RISES else ""
         if stop:
             break
-    law, check = best
+    law, check, inaccurate = best
     result = JerkResult(
         problem=problem,
         profile=Profile.from_b(problem.s, law.b),
         method=METHOD,
         solver=name,
-        status="optimal",
-        solver_status="Solved",
+        status="inaccurate" if inaccurate else "optimal",  # its solve's; the law passes the dense check either way
+        solver_status="AlmostSolved" if inaccurate else "Solved",
         timings=Timings(build_s=build_s, solve_s=solve_s, check_s=check_s),
         settings={**dataclasses.asdict(opts), "jerk_limits": tuple(limits.tolist())},
         iterations=iters,
