@@ -230,3 +230,21 @@ def test_cli_jerk_limit(capsys: pytest.CaptureFixture[str]) -> None:
     assert payload["continuous_violation"] <= JERK_DENSE_REL and payload["torque_jump"] == 0.0
     assert main([*args, "--jerk-limit", "50,50,50"]) == 2
     assert "--jerk-limit" in capsys.readouterr().err
+
+
+def test_time_scaling_scales_the_jerk_by_its_cube(circle: tuple[ct.Problem, JerkResult]) -> None:
+    """ṡ → λṡ: b and s̈ by λ², s⃛ by λ³ (in the blocks and on the regular intervals), T by 1/λ."""
+    from cvxtopp.jerk_law import check_law, joint_jerk
+
+    problem, result = circle
+    law, lam = result.law, 0.8
+    slow = law.scaled(lam)
+    k = np.arange(law.s.shape[0] - 1)
+    x = 0.37 * np.diff(law.s)
+    assert np.allclose(joint_jerk(problem, slow, k, x), lam**3 * joint_jerk(problem, law, k, x), rtol=1e-12, atol=0)
+    assert slow.duration == pytest.approx(law.duration / lam, rel=1e-12)
+    # the fast law's maxima near the limit are refined, the slow law's (far from it) only sampled
+    fast, slowed = check_law(problem, law, result.jerk_limits), check_law(problem, slow, result.jerk_limits)
+    assert (
+        lam**3 * fast.ratio_jerk * (1 - JERK_DENSE_REL) <= slowed.ratio_jerk <= lam**3 * fast.ratio_jerk * (1 + 1e-12)
+    )
