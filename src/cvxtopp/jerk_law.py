@@ -348,13 +348,13 @@ def check_law(problem: Problem, law: JerkLaw, jerk_limits: np.ndarray, points: i
     k = np.repeat(np.arange(law.N), points)
     x = (h[:, None] * theta[None, :]).reshape(-1)
     excess, ratios = _excess(problem, law, jerk_limits, k, x)
-    # refine each (interval, channel) whose sampled maximum is interior and near its limit
+    # refine each (interval, channel) whose sampled maximum is near its limit, between the samples beside it
     ex3 = excess.reshape(law.N, points, 4 * n)
     imax = ex3.argmax(axis=1)
-    cand = np.argwhere((ex3.max(axis=1) > -REFINE_BAND) & (imax > 0) & (imax < points - 1))
+    cand = np.argwhere(ex3.max(axis=1) > -REFINE_BAND)
     kk, ch = cand[:, 0], cand[:, 1]
     i = imax[kk, ch]
-    lo, hi = h[kk] * theta[i - 1], h[kk] * theta[i + 1]
+    lo, hi = h[kk] * theta[np.maximum(i - 1, 0)], h[kk] * theta[np.minimum(i + 1, points - 1)]
     g = 0.5 * (np.sqrt(5.0) - 1.0)
     pick = np.arange(kk.size)
     x1, x2 = hi - g * (hi - lo), lo + g * (hi - lo)
