@@ -152,11 +152,13 @@ class JerkModel:
         # jerk rows, linearised: |L|/J ≤ α − β·b(s)
         lin = _per_joint(coef.dq / jl, cc) + _per_joint(3.0 * coef.ddq / jl, aa) + _per_joint(dddq / jl, ba)
         lb = _per_joint(dddq / jl, bb)
-        rep_b = _per_joint(np.ones((pts.k.shape[0], n)), bb), _per_joint(np.ones((pts.k.shape[0], n)), ba)
-        self.alpha = cp.Parameter(pts.k.shape[0] * n, name="alpha")
-        self.beta = cp.Parameter(pts.k.shape[0] * n, nonneg=True, name="beta")
+        # one (α, β) per point, repeated for its joints (CVXPY's parametrised data grows with the parameter count)
+        npts = pts.k.shape[0]
+        repeat = sp.csr_matrix((np.ones(npts * n), (np.arange(npts * n), np.repeat(np.arange(npts), n))))
+        self.alpha = cp.Parameter(npts, name="alpha")
+        self.beta = cp.Parameter(npts, nonneg=True, name="beta")
         jerk = lin @ a + lb @ b
-        room = self.alpha - cp.multiply(self.beta, rep_b[0] @ b + rep_b[1] @ a)
+        room = repeat @ (self.alpha - cp.multiply(self.beta, bp))
         cons += [jerk <= room, -jerk <= room]
         # torque, velocity and acceleration are continuous: a node's rows once (θ = 1 is the next interval's θ = 0)
         once = pts.theta < 1.0
@@ -250,8 +252,7 @@ class JerkModel:
 
     def linearise(self, law: JerkLaw | None) -> None:
         """Set the jerk rows' tangents at ``law``'s b at the row points (None: the loose first-solve bound)."""
-        n = self.problem.robot.dof
-        size = self.points.k.shape[0] * n
+        size = self.points.k.shape[0]
         if law is None:
             self.alpha.value = np.full(size, FREE_ALPHA)
             self.beta.value = np.zeros(size)
@@ -261,8 +262,8 @@ class JerkModel:
         # the left end of interval k is a node the state evaluates on interval k's side already
         bbar = sd**2
         bbar = np.maximum(bbar, B_FLOOR_REL * max(float(bbar.max()), 1e-300))
-        self.alpha.value = np.repeat(1.5 / np.sqrt(bbar), n)
-        self.beta.value = np.repeat(0.5 / bbar**1.5, n)
+        self.alpha.value = 1.5 / np.sqrt(bbar)
+        self.beta.value = 0.5 / bbar**1.5
 
     def solve(self) -> SolveOutcome:
         """Solve with the current tangents."""
