@@ -2,6 +2,7 @@
 
 from . import jerk_scp, smooth_socp, socp, stage_exact, toppra_clarabel, toppra_lp  # noqa: F401  (registration side effects)
 from .base import conic_solvers
+from .jerk_scp import JerkResult, JerkScpError, JerkScpOptions
 from .options import SmoothSocpOptions, SocpOptions, SolverSettings, ToppraOptions
 from .registry import Capabilities, MethodSpec, available_methods, get_method, methods
 
@@ -16,4 +17,7 @@ __all__ = [
     "SmoothSocpOptions",
     "ToppraOptions",
     "SolverSettings",
+    "JerkScpOptions",
+    "JerkResult",
+    "JerkScpError",
 ]
