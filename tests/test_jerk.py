@@ -248,3 +248,11 @@ def test_time_scaling_scales_the_jerk_by_its_cube(circle: tuple[ct.Problem, Jerk
     assert (
         lam**3 * fast.ratio_jerk * (1 - JERK_DENSE_REL) <= slowed.ratio_jerk <= lam**3 * fast.ratio_jerk * (1 + 1e-12)
     )
+
+
+def test_the_smoothers_refuse_a_jerk_law(circle: tuple[ct.Problem, JerkResult]) -> None:
+    _, result = circle
+    with pytest.raises(InvalidInputError) as info:
+        ct.smooth(result, "bezier")
+    assert info.value.field == "smoother"
+    assert ct.smooth(result, "none") is result

@@ -88,7 +88,8 @@ def smooth(result: Result, method: str = "improved-bezier", **options: object) -
     Raises
     ------
     InvalidInputError
-        Unknown smoother name (the message lists the valid ones) or unknown option.
+        Unknown smoother name (the message lists the valid ones) or unknown option; a result whose method has
+        its own time law (``jerk-scp``), which the smoothers do not apply to.
     InfeasibleError
         The smoothed profile violates the limits (a bug guard; windows are checked one by one before this).
     """
@@ -98,7 +99,23 @@ def smooth(result: Result, method: str = "improved-bezier", **options: object) -
         raise InvalidInputError(
             "smoother", method, f"unknown smoother; valid: {', '.join(sorted(_SMOOTHERS))}"
         ) from None
+    if method != "none" and _own_law(result):
+        raise InvalidInputError(
+            "smoother",
+            method,
+            f"{result.method}'s time law is its own (continuous s̈); the smoothers reshape constant-s̈ profiles",
+        )
     return fn(result, **options)
+
+
+def _own_law(result: Result) -> bool:
+    """True for a result of a method with its own time law and check (``jerk-scp``)."""
+    from ..formulations.registry import get_method
+
+    try:
+        return get_method(result.method).capabilities.checks_itself
+    except InvalidInputError:  # a peer's or a hand-made result: not a registered method
+        return False
 
 
 @register_smoother("none", "no smoothing: the result unchanged")
