@@ -7,8 +7,8 @@ For the seed's two-link circle and one 6-DoF path (arm6, ``random:1``), from the
 * ``smooth-socp``: the SOCP with |τ_{k+1} − τ_k| ≤ δ·τmax, over a sweep of δ;
 * ``socp, time+λ·tv`` and ``socp, time+λ·thermal``: the objectives of :mod:`cvxtopp.objectives` over a sweep of
   λ (relative to T* over the term's value at the time-optimal law, so that one sweep suits both robots);
-* ``jerk-scp``: joint jerk limits J_j = κ·max|q⃛_j| of a reference law, over a sweep of κ (when the method is
-  registered).
+* ``jerk-scp``: joint jerk limits J_j = κ·J_ref,j over a sweep of κ, with J_ref,j the jerk that ramps joint j's
+  largest |q̈| of the time-optimal law in 5 % of its duration (when the method is registered).
 
 Every solve is certified (``cvxtopp.solve``'s default), and its metrics are those of the bench
 (:func:`cvxtopp.evaluate`: torque_jump [τmax], the largest step of τ between grid points; torque_rate [τmax/s],
@@ -101,11 +101,11 @@ def family_points(case: str, problem: ct.Problem, quick: bool) -> list[dict]:
             run = lambda lam=lam, term=term: ct.solve(problem, "socp", objective=f"time+{lam:.6g}*{term}")  # noqa: E731
             _add(points, case, f"socp, time+λ·{term}", ratio, run, T)
     if "jerk-scp" in ct.available_methods():
-        from cvxtopp.formulations.jerk_law import max_jerk  # the reference law's largest jerk per joint
-
-        peak = max_jerk(base)
-        for kappa in (0.5, 0.2, 0.1) if quick else (0.5, 0.3, 0.2, 0.1, 0.05):
-            run = lambda kappa=kappa: ct.solve(problem, "jerk-scp", jerk_limits=kappa * peak)  # noqa: E731
+        # J_ref: the jerk that ramps each joint's largest |q̈| of the time-optimal law in 5 % of its duration
+        peak = np.abs(base.trajectory().sample(1e-3).ddq).max(axis=0)
+        reference = peak / (0.05 * T)
+        for kappa in (4.0, 1.0, 0.25) if quick else (8.0, 4.0, 2.0, 1.0, 0.5, 0.25):
+            run = lambda kappa=kappa: ct.solve(problem, "jerk-scp", jerk_limits=tuple(kappa * reference))  # noqa: E731
             _add(points, case, "jerk-scp", kappa, run, T)
     return points
 

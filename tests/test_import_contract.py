@@ -43,6 +43,7 @@ PLACE = {
     "cvxtopp.objectives": "problem",
     "cvxtopp.certify": "problem",
     "cvxtopp.wellposed": "problem",
+    "cvxtopp.jerk_law": "problem",
     "cvxtopp.formulations": "formulations",
     "cvxtopp.smoothing": "smoothing",
     "cvxtopp.api": "smoothing",

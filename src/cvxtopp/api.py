@@ -91,6 +91,8 @@ def solve(
         ``"inaccurate"`` with a note (what is exceeded, by how much, the remedy) and an
         :class:`~cvxtopp.formulations.base.InaccurateWarning`, whatever the solver said — or, when the exact
         diagnosis of its rows finds no admissible time law, raises that :class:`~cvxtopp.errors.InfeasibleError`.
+        A method whose capabilities say ``checks_itself`` (``jerk-scp``: its own continuous-s̈ law and dense
+        check) is returned as it is, without path rescaling, exchange rounds or that re-check.
     """
     from .scaling import solve_normalised  # solves on s/λ with max|q′| = 1 when that is better conditioned
 
@@ -109,6 +111,10 @@ def solve(
     solver_settings = spec.make_settings(settings, solver)
     check_magnitudes(problem)  # a limit that makes the problem meaningless is named before any solver runs
     goal = opts.goal if isinstance(opts, SocpOptions) else Objective()
+
+    if spec.capabilities.checks_itself:  # its own time law and dense check (e.g. jerk-scp's continuous s̈)
+        return spec.run(problem, solver, opts, solver_settings)
+
     if certify is None:
         certify = problem.scheme == "interpolation"
     if goal.grid_bound and certify and refine:

@@ -95,6 +95,9 @@ def make_parser() -> argparse.ArgumentParser:
         help="what socp / smooth-socp minimise: terms [weight*]time|thermal|tv joined by +, e.g. time+0.1*thermal",
     )
     solve.add_argument(
+        "--jerk-limit", default=None, metavar="J1,…", help="joint jerk limits [rad/s³] for --method jerk-scp"
+    )
+    solve.add_argument(
         "--option", action="append", default=[], metavar="NAME=VALUE", help="a method option (see cvxtopp methods)"
     )
     solve.add_argument(
@@ -156,6 +159,7 @@ def make_parser() -> argparse.ArgumentParser:
 def _solve_command(args: argparse.Namespace) -> int:
     from . import metrics
     from .api import solve
+    from .formulations import get_method
     from .problem import Problem
 
     robot = apply_limit_options(build_robot(args.robot, args.torque_limit), args)
@@ -169,6 +173,9 @@ def _solve_command(args: argparse.Namespace) -> int:
         options["max_jump"] = args.max_jump
     if args.objective is not None:
         options["objective"] = args.objective
+    jerk = parse_vector("--jerk-limit", args.jerk_limit, robot.dof)
+    if jerk is not None:
+        options["jerk_limits"] = tuple(float(v) for v in jerk)
     settings: dict[str, object] = {}
     solver_options: dict[str, object] = {}
     for name, value in _assignments(args.setting, "--setting").items():
@@ -187,10 +194,14 @@ def _solve_command(args: argparse.Namespace) -> int:
             result = smooth(result, method=args.smooth)
     samples = result.trajectory().sample(args.dt)
     solved = result.problem  # the grid of the returned profile (refined around the switches when certified)
+    own_law = get_method(result.method).capabilities.checks_itself  # jerk-scp: s̈ continuous, no τ jump from the law
     values = {
-        "torque_jump": metrics.torque_jump(solved, result.profile),
+        "torque_jump": 0.0 if own_law else metrics.torque_jump(solved, result.profile),
         "torque_rate": metrics.torque_rate(solved, samples),
-        "grid_violation": metrics.grid_violation(solved, result.profile),
+        # a method with its own time law checks it itself: its worst excess bounds the grid's
+        "grid_violation": max(result.continuous_excess, 0.0)
+        if own_law
+        else metrics.grid_violation(solved, result.profile),
         "continuous_violation": metrics.result_continuous_violation(result),
     }
     ee_speed = [

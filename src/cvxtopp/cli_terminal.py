@@ -100,6 +100,7 @@ def on_sigterm_raise() -> object:
 FLAG_OF = {
     "max_jump": ("--max-jump", False),
     "objective": ("--objective", False),
+    "jerk_limits": ("--jerk-limit", True),
     "dt": ("--dt", False),
     "trajectory_csv": ("--trajectory-csv", False),
     "trajectory_json": ("--trajectory-json", False),

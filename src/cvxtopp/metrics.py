@@ -140,10 +140,13 @@ class Metrics:
 
 def evaluate(result: Result, dt: float = 1e-3) -> Metrics:
     """Compute every metric for ``result``; the trajectory is sampled every ``dt`` seconds."""
-    samples = result.trajectory().sample(dt)
+    trajectory = result.trajectory()
+    samples = trajectory.sample(dt)
+    # a time law with continuous s̈ (jerk-scp's) has no step of τ at the grid points
+    jump = 0.0 if trajectory.continuous_acceleration else torque_jump(result.problem, result.profile)
     return Metrics(
         duration=result.duration,
-        torque_jump=torque_jump(result.problem, result.profile),
+        torque_jump=jump,
         torque_rate=torque_rate(result.problem, samples),
         grid_violation=grid_violation(result.problem, result.profile),
         continuous_violation=result_continuous_violation(result),

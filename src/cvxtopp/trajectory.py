@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numbers
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
@@ -65,6 +65,8 @@ class Trajectory:
     path: JointPath
     profile: Profile
     _times: np.ndarray = field(init=False, repr=False)
+    #: whether s̈(t) is continuous (False here: s̈ is constant on each interval and steps at the nodes)
+    continuous_acceleration: ClassVar[bool] = False
 
     def __post_init__(self) -> None:
         if not isinstance(self.robot, Robot):
