@@ -104,7 +104,7 @@ def family_points(case: str, problem: ct.Problem, quick: bool) -> list[dict]:
         # J_ref: the jerk that ramps each joint's largest |q̈| of the time-optimal law in 5 % of its duration
         peak = np.abs(base.trajectory().sample(1e-3).ddq).max(axis=0)
         reference = peak / (0.05 * T)
-        for kappa in (4.0, 1.0, 0.25) if quick else (8.0, 4.0, 2.0, 1.0, 0.5, 0.25):
+        for kappa in (16.0, 4.0, 1.0) if quick else (64.0, 16.0, 8.0, 4.0, 2.0, 1.0, 0.5, 0.25):
             run = lambda kappa=kappa: ct.solve(problem, "jerk-scp", jerk_limits=tuple(kappa * reference))  # noqa: E731
             _add(points, case, "jerk-scp", kappa, run, T)
     return points
@@ -121,17 +121,20 @@ def _add(points: list[dict], case: str, family: str, parameter: float, run, base
 
 def at_equal_penalty(points: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
     """(sweeps, single points): each sweep family's torque_jump and torque_rate interpolated at
-    :data:`PENALTIES`, starting from the time-optimal law (its λ = 0, δ = ∞ end; NaN beyond the sweep's
-    largest penalty), and the families of one point (the time-optimal law, the Bezier smoothers) as they are."""
+    :data:`PENALTIES`, starting from the time-optimal law (the λ = 0, δ = ∞ end of the objectives and smooth-socp;
+    jerk-scp's sweep starts at its own largest J), NaN outside the sweep, and the families of one point (the
+    time-optimal law, the Bezier smoothers) as they are."""
     rows, single = [], []
     for (case, family), group in points.groupby(["case", "family"], sort=False):
         if len(group) == 1:
             single.append(group[["case", "family", "penalty", "torque_jump", "torque_rate"]])
             continue
-        base = points[(points["case"] == case) & (points["family"] == BASE)]
-        group = pd.concat([base, group]).sort_values("penalty")
-        row: dict[str, object] = {"case": case, "family": family}
+        if family != "jerk-scp":  # its J → ∞ end is a law with continuous s̈, not the time-optimal one
+            base = points[(points["case"] == case) & (points["family"] == BASE)]
+            group = pd.concat([base, group])
+        group = group.sort_values("penalty")
         x = group["penalty"].to_numpy()
+        row: dict[str, object] = {"case": case, "family": family, "penalties": f"{x[0]:.2%} … {x[-1]:.2%}"}
         for p in PENALTIES:
             for metric in ("torque_jump", "torque_rate"):
                 y = group[metric].to_numpy()
@@ -168,7 +171,9 @@ def markdown(points: pd.DataFrame, table: pd.DataFrame, single: pd.DataFrame, ar
         "",
         f"Written by `python benchmarks/smoothness.py{argv}` in {seconds:.0f} s (the module docstring says what each"
         " family is). torque_jump [τmax] is the largest step of τ between grid points, torque_rate [τmax/s] the"
-        " largest |dτ/dt| sampled every 1 ms; each family's values are interpolated linearly in the penalty.",
+        " largest |dτ/dt| sampled every 1 ms; each family's values are interpolated linearly in the penalty, within the"
+        " range of penalties its sweep reaches (`penalties`; jerk-scp's law, with s̈ continuous and linear in s on"
+        " each interval, costs time even with the largest J on these grids).",
         "",
         "## At equal duration penalty",
         "",

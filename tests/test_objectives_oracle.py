@@ -31,10 +31,10 @@ def problem(request, two_link, circle, arm6, random6) -> ct.Problem:
 
 
 def _copp(problem: ct.Problem, objectives: list) -> tuple[ct.Profile, object]:
-    from cvxtopp.bench.peers import _copp_robot
+    from cvxtopp.bench.peers import copp_robot
 
     prob = copp.solver.copp2_socp.Problem(
-        _copp_robot(problem), objectives, idx_s_interval=(0, problem.N), a_boundary=(problem.b_start, problem.b_end)
+        copp_robot(problem), objectives, idx_s_interval=(0, problem.N), a_boundary=(problem.b_start, problem.b_end)
     )
     res = copp.solver.copp2_socp.solve_expert(prob)
     assert res.a is not None, res.solver_status
