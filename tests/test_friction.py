@@ -367,3 +367,20 @@ def test_viscous_friction_far_beyond_the_torque_band_is_slow_not_infeasible(two_
         durations[kv] = result.duration
     assert durations[1e3] / durations[1e2] == pytest.approx(10.0, rel=0.02)
     assert durations[1e6] / durations[1e3] == pytest.approx(1e3, rel=0.02)
+    # the SOCP's friction iterations do not converge this far out; the error says which method does
+    heavy = ct.Problem(two_link.with_limits(viscous=(1e6, 1e6)), circle, N_TWO_LINK)
+    with pytest.raises(ct.SolverError, match="viscous friction; toppra-lp's stage LPs"):
+        ct.solve(heavy, "socp")
+
+
+def test_cli_samples_a_very_long_motion_coarser_by_default(capsys) -> None:
+    """A 2.7e5 s motion (K_v = 1e6) would need 2.7e8 samples at the default 1 ms: without --dt the CLI samples it
+    every T/1e6 and says so; an explicit --dt is kept (and refused when it asks for too many samples)."""
+    from cvxtopp import cli
+
+    argv = ["solve", "--viscous", "1e6", "--method", "toppra-lp", "--solver", "exact", "--grid", "60"]
+    assert cli.main(argv) == 0
+    out = capsys.readouterr().out
+    assert "note: sampled every 0.27" in out and "1/1e+06 of the motion" in out
+    assert cli.main([*argv, "--dt", "1e-3"]) == 2
+    assert "--dt=0.001: would give" in capsys.readouterr().err

@@ -34,8 +34,13 @@ EXIT_INTERRUPTED = 130  # 128 + SIGINT, the shell's convention for Ctrl-C
 EXIT_TERMINATED = 143  # 128 + SIGTERM
 
 #: The unit of every number in ``cvxtopp solve --json`` (also printed in the payload's ``units``).
+#: the default sampling period of ``solve`` [s], and the most samples the default takes (a longer motion is
+#: sampled every T/AUTO_SAMPLES)
+DEFAULT_DT = 1e-3
+AUTO_SAMPLES = 1_000_000
 JSON_UNITS = {
     "duration": "s",
+    "dt": "s (the sampling period of torque_rate and the exported samples)",
     "torque_jump": "fraction of tau_max: max_j |tau_j(k+1) - tau_j(k)| / tau_max_j over grid points",
     "torque_rate": "tau_max/s: max_j |d tau_j/dt| / tau_max_j",
     "grid_violation": "fraction of the limit, at the grid points",
@@ -115,7 +120,13 @@ def make_parser() -> argparse.ArgumentParser:
         metavar="FILE",
         help="write the time samples to FILE as a ROS trajectory_msgs/JointTrajectory (JSON)",
     )
-    solve.add_argument("--dt", type=float, default=1e-3, help="trajectory sampling period [s]")
+    solve.add_argument(
+        "--dt",
+        type=float,
+        default=None,
+        help=f"trajectory sampling period [s] (default: {DEFAULT_DT:g} s, or T/{AUTO_SAMPLES:.0e} for a motion longer"
+        f" than {DEFAULT_DT * AUTO_SAMPLES:g} s)",
+    )
     solve.add_argument("--accept-inaccurate", action="store_true", help="exit 0 on an inaccurate solver status")
 
     sub.add_parser("methods", help="list the formulations")
@@ -192,7 +203,8 @@ def _solve_command(args: argparse.Namespace) -> int:
             from .smoothing import smooth
 
             result = smooth(result, method=args.smooth)
-    samples = result.trajectory().sample(args.dt)
+    dt = args.dt if args.dt is not None else max(DEFAULT_DT, result.duration / AUTO_SAMPLES)
+    samples = result.trajectory().sample(dt)
     solved = result.problem  # the grid of the returned profile (refined around the switches when certified)
     own_law = get_method(result.method).capabilities.checks_itself  # jerk-scp: s̈ continuous, no τ jump from the law
     values = {
@@ -228,6 +240,7 @@ def _solve_command(args: argparse.Namespace) -> int:
             "interior_rows": len(result.problem.interior),
             "solver_status": result.solver_status,
             "duration": result.duration,
+            "dt": dt,
             "objective": result.objective.label,
             "objective_value": result.objective.value,
             "objective_terms": {t.name: t.value for t in result.objective.terms},
@@ -274,6 +287,8 @@ def _solve_command(args: argparse.Namespace) -> int:
         print(f"  time                {tm.total_s * 1e3:.1f} ms ({split})")
         for note in result.notes:
             print(f"  note: {note}")
+        if dt != DEFAULT_DT and args.dt is None:
+            print(f"  note: sampled every {dt:.3g} s, 1/{AUTO_SAMPLES:.0e} of the motion (--dt sets the period)")
     if result.feasibility == "grid-only":
         print(
             f"cvxtopp: warning: grid-feasible only: between grid points a limit is exceeded by"

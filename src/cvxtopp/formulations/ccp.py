@@ -203,13 +203,13 @@ def convex_concave(
             if change > 0:
                 stop = "rose"
                 notes.append(
-                    f"{what}s stopped at the solver's accuracy: T rose by {change / T_now:.2g}·T at {what}"
+                    f"the {what} loop stopped at the solver's accuracy: T rose by {change / T_now:.2g}·T at {what}"
                     f" {len(history)}; the best iterate is returned"
                 )
                 log.info(notes[-1])
                 break
         if len(history) >= max_iter:
-            notes.append(f"{what}s hit the cap ({max_iter}) before |ΔT| ≤ {tol:g}·T")
+            notes.append(f"the {what} loop hit the cap ({max_iter}) before |ΔT| ≤ {tol:g}·T")
             loud(notes[-1])
             break
         try:

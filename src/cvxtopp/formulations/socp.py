@@ -167,6 +167,23 @@ class SocpModel:
                 (),
                 self.backend.notes,
             )
+        try:
+            return self._run_friction(method, ccp_tol, ccp_max_iter)
+        except SolverError as exc:
+            raise SolverError(
+                exc.method,
+                exc.solver,
+                exc.status,
+                exc.stage,
+                "in the convex–concave iterations for viscous friction; toppra-lp's stage LPs (--method toppra-lp,"
+                " e.g. with --solver exact) solve viscous friction of any size",
+            ) from exc
+
+    def _run_friction(
+        self, method: str, ccp_tol: float, ccp_max_iter: int
+    ) -> tuple[Profile, str, str, int, float, tuple[float, ...], tuple[str, ...]]:
+        """:meth:`run` with viscous friction: the convex–concave loop from the optimum without it."""
+        problem = self.problem
         # the first linearisation point: the optimum without viscous friction (the same Problem with its √b̂
         # coefficients zeroed: no second pinocchio pass in a formulation)
         start = copy.copy(problem)
