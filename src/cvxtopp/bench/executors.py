@@ -149,14 +149,18 @@ def _worker_init(caps: Capabilities, warm: bool, parent_pid: int = 0) -> None:  
 
 
 def _terminate_pool(pool: ProcessPoolExecutor) -> None:
-    """Cancel what has not started and end the worker processes now (not after their current unit)."""
+    """End the worker processes now (not after their current unit), then cancel what has not started.
+
+    The workers get their SIGTERM before the pool closes its pipes: a worker still reading its start-up data from
+    a closed pipe would print an EOFError traceback.
+    """
     processes = list((getattr(pool, "_processes", None) or {}).values())
-    pool.shutdown(wait=False, cancel_futures=True)
     for proc in processes:
         try:
             proc.terminate()
         except (OSError, ValueError, AttributeError):  # already gone / closed
             pass
+    pool.shutdown(wait=False, cancel_futures=True)
     deadline = time.monotonic() + 5.0
     for proc in processes:
         try:
