@@ -363,3 +363,48 @@ def test_user_rows_match_toppras_second_order_constraint(scheme: str) -> None:
     assert abs(ours.duration / reference - 1) <= tol.ORACLE_DURATION_REL
     unconstrained = seidel_duration([torque_constraint(robot, scheme=scheme)], path, problem.s)
     assert reference > unconstrained * (1 + 1e-3)  # the second-order constraint binds
+
+
+def test_frame_speed_equals_pinocchio_on_general_axes_and_prismatic_joints() -> None:
+    """The compiled batch kinematics (cvxtopp.kinematics) against pinocchio's frame Jacobian, every frame of a
+    chain with an unaligned revolute, a PZ, an RY and an unaligned prismatic joint, and of the shipped arm6."""
+    import pinocchio as pin
+
+    from cvxtopp.constraints import frame_speed
+    from cvxtopp.kinematics import frame_velocities
+    from cvxtopp.rnea import tree_model
+
+    model = pin.Model()
+    placement = pin.SE3(pin.utils.rpyToMatrix(0.3, -0.2, 0.5), np.array([0.1, -0.2, 0.3]))
+    parent = 0
+    for joint in (
+        pin.JointModelRevoluteUnaligned(np.array([0.6, 0.0, 0.8])),
+        pin.JointModelPZ(),
+        pin.JointModelRY(),
+        pin.JointModelPrismaticUnaligned(np.array([0.0, 0.6, -0.8])),
+    ):
+        parent = model.addJoint(parent, joint, placement, f"j{parent}")
+        model.addFrame(
+            pin.Frame(f"tip{parent}", parent, 0, pin.SE3(np.eye(3), np.array([0.2, 0.1, -0.3])), pin.OP_FRAME)
+        )
+    rng = np.random.default_rng(3)
+    for m in (model, ct.Robot.arm6().model):
+        tree, data = tree_model(m), m.createData()
+        assert tree is not None
+        q, dq = rng.uniform(-3, 3, (30, m.nq)), rng.normal(size=(30, m.nv))
+        for fid, frame in enumerate(m.frames):
+            ours = frame_velocities(tree, int(frame.parentJoint), np.asarray(frame.placement.translation), q, dq)
+            ref = np.array(
+                [pin.computeFrameJacobian(m, data, q[i], fid, pin.LOCAL_WORLD_ALIGNED)[:3] @ dq[i] for i in range(30)]
+            )
+            np.testing.assert_allclose(ours, ref, rtol=0, atol=1e-12 * max(1.0, np.abs(ref).max()))
+    arm = ct.Robot.arm6()
+    frame = arm.model.frames[-1].name
+    q, dq = rng.uniform(-3, 3, (10, 6)), rng.normal(size=(10, 6))
+    data = arm.model.createData()
+    fid = arm.model.getFrameId(frame)
+    ref = [
+        np.linalg.norm(pin.computeFrameJacobian(arm.model, data, q[i], fid, pin.LOCAL_WORLD_ALIGNED)[:3] @ dq[i])
+        for i in range(10)
+    ]
+    np.testing.assert_allclose(frame_speed(arm, frame, q, dq), ref, rtol=1e-12)

@@ -24,6 +24,7 @@ PLACE = {
     "cvxtopp.robot": "robot/path",
     "cvxtopp.joints": "robot/path",
     "cvxtopp.rnea": "robot/path",
+    "cvxtopp.kinematics": "robot/path",
     "cvxtopp.path": "robot/path",
     "cvxtopp.spline": "robot/path",
     "cvxtopp.path_sources": "robot/path",

@@ -26,7 +26,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
+from .compiled import HAVE_NUMBA
 from .errors import InvalidInputError, real
+from .kinematics import frame_velocities
+from .rnea import cached_tree
 
 if TYPE_CHECKING:
     from .robot import Robot
@@ -165,12 +168,17 @@ def frame_speed(robot: Robot, frame: str, q: np.ndarray, dq: np.ndarray) -> np.n
         A joint-space direction: q′(s) gives [m per path unit], q̇ gives [m/s].
     """
     model = robot.model
-    data = model.createData()
     fid = model.getFrameId(frame)
     q, dq = np.atleast_2d(q), np.atleast_2d(dq)
-    v = np.empty((q.shape[0], 3))
-    for i in range(q.shape[0]):
-        v[i] = pin.computeFrameJacobian(model, data, q[i], fid, pin.LOCAL_WORLD_ALIGNED)[:3] @ dq[i]
+    tree = cached_tree(model) if HAVE_NUMBA else None
+    if tree is not None:  # every joint 1-DoF revolute or prismatic: the compiled batch kinematics
+        placed = model.frames[fid]
+        v = frame_velocities(tree, int(placed.parentJoint), np.asarray(placed.placement.translation), q, dq)
+    else:  # pinocchio, point by point
+        data = model.createData()
+        v = np.empty((q.shape[0], 3))
+        for i in range(q.shape[0]):
+            v[i] = pin.computeFrameJacobian(model, data, q[i], fid, pin.LOCAL_WORLD_ALIGNED)[:3] @ dq[i]
     return np.sqrt(np.einsum("ij,ij->i", v, v))
 
 

@@ -19,7 +19,7 @@ import pinocchio as pin
 
 from .compiled import HAVE_NUMBA, THREADS, jit, jit_parallel, prange
 
-__all__ = ["TreeModel", "tree_model", "inverse_dynamics"]
+__all__ = ["TreeModel", "cached_tree", "tree_model", "inverse_dynamics"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -87,7 +87,7 @@ def tree_model(model: pin.Model) -> TreeModel | None:
 _TREES: dict[int, tuple[pin.Model, TreeModel | None]] = {}
 
 
-def _cached_tree(model: pin.Model) -> TreeModel | None:
+def cached_tree(model: pin.Model) -> TreeModel | None:
     """:func:`tree_model` of ``model``, computed once per model object (the cache holds the model)."""
     hit = _TREES.get(id(model))
     if hit is None or hit[0] is not model:
@@ -324,7 +324,7 @@ def inverse_dynamics(model: pin.Model, q: np.ndarray, dq: np.ndarray, ddq: np.nd
     pinocchio's ``rnea`` point by point otherwise.
     """
     q, dq, ddq = (np.ascontiguousarray(np.atleast_2d(np.asarray(x, dtype=float))) for x in (q, dq, ddq))
-    tree = _cached_tree(model) if HAVE_NUMBA else None
+    tree = cached_tree(model) if HAVE_NUMBA else None
     out = np.empty_like(q)
     if tree is not None:
         chunks = max(1, min(THREADS, q.shape[0] // CHUNK_POINTS))
