@@ -25,6 +25,7 @@ from cvxtopp.formulations import registry
 from cvxtopp.metrics import ee_speed_ratios
 
 from . import tolerances as tol
+from .models import unaligned_chain
 
 BINDS = tol.EE_SPEED_BINDS
 SAME_ROWS_REL = tol.USER_ROW_SAME_REL
@@ -374,19 +375,7 @@ def test_frame_speed_equals_pinocchio_on_general_axes_and_prismatic_joints() -> 
     from cvxtopp.kinematics import frame_velocities
     from cvxtopp.rnea import tree_model
 
-    model = pin.Model()
-    placement = pin.SE3(pin.utils.rpyToMatrix(0.3, -0.2, 0.5), np.array([0.1, -0.2, 0.3]))
-    parent = 0
-    for joint in (
-        pin.JointModelRevoluteUnaligned(np.array([0.6, 0.0, 0.8])),
-        pin.JointModelPZ(),
-        pin.JointModelRY(),
-        pin.JointModelPrismaticUnaligned(np.array([0.0, 0.6, -0.8])),
-    ):
-        parent = model.addJoint(parent, joint, placement, f"j{parent}")
-        model.addFrame(
-            pin.Frame(f"tip{parent}", parent, 0, pin.SE3(np.eye(3), np.array([0.2, 0.1, -0.3])), pin.OP_FRAME)
-        )
+    model = unaligned_chain(frames=True)
     rng = np.random.default_rng(3)
     for m in (model, ct.Robot.arm6().model):
         tree, data = tree_model(m), m.createData()

@@ -21,6 +21,7 @@ from cvxtopp.problem import InteriorPoints
 from cvxtopp.rnea import inverse_dynamics, tree_model
 
 from . import tolerances as tol
+from .models import unaligned_chain
 
 #: samples per interval of the brute-force references
 BRUTE = 120
@@ -234,18 +235,7 @@ def test_cli_warns_for_a_grid_only_scheme(capsys) -> None:
 
 def test_batch_rnea_general_axes_and_prismatic_joints() -> None:
     """The compiled RNEA's other branches: a revolute joint about a general axis and a prismatic one."""
-    model = pin.Model()
-    placement = pin.SE3(pin.utils.rpyToMatrix(0.3, -0.2, 0.5), np.array([0.1, -0.2, 0.3]))
-    inertia = pin.Inertia(1.3, np.array([0.05, 0.1, -0.2]), np.diag([0.02, 0.03, 0.04]))
-    parent = 0
-    for joint in (
-        pin.JointModelRevoluteUnaligned(np.array([0.6, 0.0, 0.8])),
-        pin.JointModelPZ(),
-        pin.JointModelRY(),
-        pin.JointModelPrismaticUnaligned(np.array([0.0, 0.6, -0.8])),
-    ):
-        parent = model.addJoint(parent, joint, placement, f"j{parent}")
-        model.appendBodyToJoint(parent, inertia, pin.SE3.Identity())
+    model = unaligned_chain()
     tree = tree_model(model)
     assert tree is not None and tree.principal.tolist() == [-1, 2, 1, -1]
     rng = np.random.default_rng(8)
