@@ -150,3 +150,23 @@ def test_cli_writes_both_exports(tmp_path: Path, capsys) -> None:
 def test_unwritable_trajectory_json_is_one_line_naming_the_flag(tmp_path: Path, capsys) -> None:
     code, _, err = run(["solve", *GRID, "--trajectory-json", str(tmp_path)], capsys)  # a directory
     assert_one_line_error(code, err, "--trajectory-json=", str(tmp_path), "cannot be written")
+
+
+def test_bad_ros_numbers_and_joint_names_are_named(tmp_path) -> None:
+    """Numbers too large for a float or an int64, and joint names given as one string, name their field."""
+    from cvxtopp.ros import RosTrajectory
+
+    good = {"joint_names": ["a"], "points": [{"positions": [0.0], "time_from_start": {"sec": 0, "nanosec": 0}}]}
+    for bad in (
+        {**good, "points": [{"positions": [10**400], "time_from_start": {"sec": 0, "nanosec": 0}}]},
+        {**good, "points": [{"positions": [0.0], "time_from_start": {"sec": 10**12, "nanosec": 0}}]},
+    ):
+        path = tmp_path / "t.json"
+        path.write_text(json.dumps(bad))
+        with pytest.raises(ct.InvalidInputError, match="trajectory_json"):
+            RosTrajectory.from_json(path)
+    trajectory = ct.solve(ct.Problem(ct.Robot.two_link(), ct.JointPath.two_link_circle(), 30)).trajectory()
+    with pytest.raises(ct.InvalidInputError, match="joint_names"):
+        trajectory.sample(0.01).to_ros(joint_names="ab")
+    with pytest.raises(ct.InvalidInputError, match="dt"):  # T/dt is inf in floating point
+        trajectory.sample(5e-324)

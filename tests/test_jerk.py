@@ -256,3 +256,24 @@ def test_the_smoothers_refuse_a_jerk_law(circle: tuple[ct.Problem, JerkResult]) 
         ct.smooth(result, "bezier")
     assert info.value.field == "smoother"
     assert ct.smooth(result, "none") is result
+
+
+def test_coulomb_friction_is_signed_by_the_motion_in_both_end_blocks() -> None:
+    """ṡ > 0 in the last interval too, so its friction is f_c·sign(q′) as everywhere else. With the sign flipped
+    there the rows were wrong by 2·f_c, the dense check slowed the whole law down, and T was 2.1359 s on this
+    case instead of 1.8441 s (two-link circle, f_c = 4 N·m, N = 40, J = 2000 rad/s³)."""
+    robot = ct.Robot.two_link(coulomb=(4.0, 4.0))
+    problem = ct.Problem(robot, ct.JointPath.two_link_circle(), 40)
+    result = ct.solve(problem, "jerk-scp", jerk_limits=(2000.0, 2000.0))
+    assert result.check.passed
+    assert _dense_excess(problem, result)[1] <= JERK_DENSE_REL
+    assert result.duration < 1.9
+
+
+def test_metrics_and_objective_of_a_jerk_law_are_the_laws(circle: tuple[ct.Problem, JerkResult]) -> None:
+    """evaluate() reads the law, not its constant-s̈ stand-in: no torque step, the law's own check as the grid
+    violation; solve() gives the objective (time) its value, and --json prints no NaN."""
+    _, result = circle
+    metrics = ct.evaluate(result)
+    assert metrics.torque_jump == 0.0 and metrics.grid_violation <= JERK_DENSE_REL
+    assert result.objective.value == result.duration and result.grid_violation == metrics.grid_violation

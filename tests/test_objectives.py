@@ -326,3 +326,11 @@ def test_bench_report_compares_the_objectives(tmp_path, monkeypatch) -> None:
     rows = load_rows(tmp_path / "out" / "results.csv")
     assert set(rows["objective"]) == {"time", "time+0.1*thermal", "time+0.05*tv"}
     assert rows["thermal_energy"].notna().all() and rows["objective_value"].notna().all()
+
+
+@pytest.mark.parametrize("terms", [((None, "time"),), ((1.0, "time"),), "time", ((True, None),)])
+def test_objective_constructor_refuses_what_is_not_weighted_terms(terms) -> None:
+    from cvxtopp.objectives import Objective
+
+    with pytest.raises(ct.InvalidInputError, match="objective"):
+        Objective(terms)

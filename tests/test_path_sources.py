@@ -174,3 +174,13 @@ def test_toppra_single_joint_spline_is_one_column() -> None:
     path = ct.JointPath.from_toppra(spline)
     assert path.dof == 1 and path.q(np.array([0.2, 0.3])).shape == (2, 1)
     np.testing.assert_array_equal(path.breakpoints, SS[1:-1])
+
+
+def test_any_exception_of_a_user_path_function_is_named() -> None:
+    """A user's q(s) that raises anything (here ZeroDivisionError) is a bad input naming the function."""
+
+    def q(s):
+        raise ZeroDivisionError("boom")
+
+    with pytest.raises(ct.InvalidInputError, match="ZeroDivisionError"):
+        ct.JointPath.from_callable(q, lambda s: s[:, None] * 0, lambda s: s[:, None] * 0, (0.0, 1.0))

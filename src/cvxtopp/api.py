@@ -16,7 +16,7 @@ from .formulations.base import InaccurateWarning
 from .metrics import grid_violation, worst_grid_violation
 from .objectives import Objective, evaluate_objective
 from .problem import Problem
-from .result import Result
+from .result import ObjectiveValue, Result, TermValue
 from .wellposed import check_magnitudes
 
 log = logging.getLogger(__name__)
@@ -113,7 +113,10 @@ def solve(
     goal = opts.goal if isinstance(opts, SocpOptions) else Objective()
 
     if spec.capabilities.checks_itself:  # its own time law and dense check (e.g. jerk-scp's continuous s̈)
-        return spec.run(problem, solver, opts, solver_settings)
+        own = spec.run(problem, solver, opts, solver_settings)
+        time = TermValue("time", 1.0, own.duration, "s")  # it minimises time: the law's exact duration
+        excess = max(float(own.continuous_excess), 0.0)  # its check covers the grid points too
+        return replace(own, objective=ObjectiveValue("time", own.duration, (time,)), grid_violation=excess)
 
     if certify is None:
         certify = problem.scheme == "interpolation"

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import math
 import signal
 import sys
 import traceback
@@ -33,11 +34,11 @@ EXIT_OK, EXIT_BUG, EXIT_INPUT, EXIT_INACCURATE = 0, 1, 2, 3
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, the shell's convention for Ctrl-C
 EXIT_TERMINATED = 143  # 128 + SIGTERM
 
-#: The unit of every number in ``cvxtopp solve --json`` (also printed in the payload's ``units``).
 #: the default sampling period of ``solve`` [s], and the most samples the default takes (a longer motion is
 #: sampled every T/AUTO_SAMPLES)
 DEFAULT_DT = 1e-3
 AUTO_SAMPLES = 1_000_000
+#: The unit of every number in ``cvxtopp solve --json`` (also printed in the payload's ``units``).
 JSON_UNITS = {
     "duration": "s",
     "dt": "s (the sampling period of torque_rate and the exported samples)",
@@ -256,7 +257,7 @@ def _solve_command(args: argparse.Namespace) -> int:
             "s": result.s.tolist(),
             "sd": result.sd.tolist(),
         }
-        print(json.dumps(payload))
+        print(json.dumps(_json_safe(payload), allow_nan=False))
     else:
         print(
             f"{result.method}{'' if result.smoother == 'none' else ' + ' + result.smoother} on {robot.name}/"
@@ -369,6 +370,17 @@ COMMANDS = {
     "bench": _bench_command,
     "report": _report_command,
 }
+
+
+def _json_safe(value: object) -> object:
+    """``value`` with every non-finite float as None (strict JSON has no NaN or inf: a value not evaluated)."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(v) for v in value]
+    return value
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -95,6 +95,7 @@ class SolverError(CvxtoppError):
         self.solver = solver
         self.status = status
         self.stage = int(stage)
+        self.detail = detail
         where = f" at stage {self.stage}" if self.stage >= 0 else ""
         extra = f": {detail}" if detail else ""
         super().__init__(f"method={method} solver={solver}{where} ended with status {status!r}{extra}")

@@ -29,8 +29,6 @@ import numpy as np
 
 from .errors import InvalidInputError
 from .problem import Problem
-from .result import Profile
-from .samples import Samples
 from .trajectory import Trajectory
 
 __all__ = [
@@ -40,7 +38,6 @@ __all__ = [
     "knot_points",
     "law_state",
     "joint_jerk",
-    "sample_law",
     "LawTrajectory",
     "CHECK_POINTS",
     "CHECK_LIMIT",
@@ -410,21 +407,3 @@ class LawTrajectory(Trajectory):
         s[t == self.duration] = self.law.s[-1]
         sd, sdd, _, _ = law_state(self.law, s)
         return s, sd, sdd
-
-
-def law_trajectory(problem: Problem, law: JerkLaw) -> LawTrajectory:
-    """The continuous trajectory of ``law`` on ``problem``'s robot and path."""
-    return LawTrajectory(problem.robot, problem.path, Profile.from_b(law.s, law.b), law=law)
-
-
-def sample_law(problem: Problem, law: JerkLaw, dt: float) -> Samples:
-    """Time samples of ``law`` every ``dt`` seconds (the final time included), τ by RNEA + friction.
-
-    Parameters
-    ----------
-    problem : Problem
-    law : JerkLaw
-    dt : float
-        Sampling period [s], > 0 and finite.
-    """
-    return law_trajectory(problem, law).sample(dt)

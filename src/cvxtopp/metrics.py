@@ -142,12 +142,16 @@ def evaluate(result: Result, dt: float = 1e-3) -> Metrics:
     """Compute every metric for ``result``; the trajectory is sampled every ``dt`` seconds."""
     trajectory = result.trajectory()
     samples = trajectory.sample(dt)
-    # a time law with continuous s̈ (jerk-scp's) has no step of τ at the grid points
-    jump = 0.0 if trajectory.continuous_acceleration else torque_jump(result.problem, result.profile)
+    if trajectory.continuous_acceleration:
+        # jerk-scp's law: s̈ continuous, so no step of τ at the grid points; its profile is only a stand-in for
+        # the law, and the law's own dense check (which covers the grid points) bounds the violation
+        jump, at_grid = 0.0, max(float(result.continuous_excess), 0.0)
+    else:
+        jump, at_grid = torque_jump(result.problem, result.profile), grid_violation(result.problem, result.profile)
     return Metrics(
         duration=result.duration,
         torque_jump=jump,
         torque_rate=torque_rate(result.problem, samples),
-        grid_violation=grid_violation(result.problem, result.profile),
+        grid_violation=at_grid,
         continuous_violation=result_continuous_violation(result),
     )

@@ -30,6 +30,7 @@ docs/objectives.md has the correspondence and how the tests check it.
 from __future__ import annotations
 
 import math
+import numbers
 import re
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -305,12 +306,22 @@ class Objective(_Composable):
     terms: tuple[tuple[float, Term], ...] = field(default_factory=lambda: ((1.0, Time()),))
 
     def __post_init__(self) -> None:
-        terms = tuple((float(w), t) for w, t in self.terms)
+        given = self.terms
+        pairs = isinstance(given, (tuple, list)) and all(isinstance(p, (tuple, list)) and len(p) == 2 for p in given)
+        if not pairs or not all(
+            isinstance(w, numbers.Real) and not isinstance(w, bool) and isinstance(t, Term) for w, t in given
+        ):
+            raise InvalidInputError(
+                "objective", repr(given)[:80], "must be (weight, term) pairs of a real number and a term"
+            )
+        terms = tuple((float(w), t) for w, t in given)
         if not terms:
             raise InvalidInputError("objective", self.terms, "needs at least one term")
         for w, t in terms:
             if not (math.isfinite(w) and w >= 0):
-                raise InvalidInputError("objective", self.label_of(terms), f"weight {w} of {t.name} must be ≥ 0")
+                raise InvalidInputError(
+                    "objective", self.label_of(terms), f"weight {w} of {t.name} must be finite, ≥ 0"
+                )
         if not any(w > 0 for w, _ in terms):
             raise InvalidInputError("objective", self.label_of(terms), "needs a term with a weight > 0")
         names = [t.name for _, t in terms]

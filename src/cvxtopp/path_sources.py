@@ -71,8 +71,10 @@ def checked_output(
     call = source.format(label=label, order=order)
     try:
         out = np.asarray(function(s), dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(label, call, f"failed for s of shape {s.shape} (must be vectorised): {exc}") from exc
+    except Exception as exc:  # a user's function: whatever it raises is a bad input, named by its field
+        raise InvalidInputError(
+            label, call, f"raised {type(exc).__name__} for s of shape {s.shape} (must be vectorised): {exc}"
+        ) from exc
     if flat_single and out.shape == s.shape and dof in (None, 1):
         out = out.reshape(-1, 1)
     if out.ndim != 2 or out.shape[0] != s.shape[0] or out.shape[1] < 1 or (dof is not None and out.shape[1] != dof):

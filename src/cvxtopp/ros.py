@@ -139,7 +139,12 @@ class RosTrajectory:
                     raise InvalidInputError(
                         "trajectory_json", f"{where}.{label}", f"has {len(values)} values for {n} joint names"
                     )
-                columns[label].append([float(v) for v in values])
+                try:
+                    columns[label].append([float(v) for v in values])
+                except OverflowError as exc:
+                    raise InvalidInputError(
+                        "trajectory_json", f"{where}.{label}", f"a number is too large: {exc}"
+                    ) from exc
         arrays = {}
         for label, rows in columns.items():
             widths = {len(row) for row in rows}
@@ -148,6 +153,8 @@ class RosTrajectory:
             arrays[label] = np.asarray(rows, dtype=float).reshape(len(rows), widths.pop())
         try:
             return cls(tuple(names), np.asarray(times, dtype=np.int64), **arrays)
+        except OverflowError as exc:
+            raise InvalidInputError("trajectory_json", f"{source}: time_from_start", f"too large: {exc}") from exc
         except InvalidInputError as exc:
             raise InvalidInputError("trajectory_json", source, f"{exc.field}: {exc.reason}") from exc
 

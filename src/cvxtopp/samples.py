@@ -75,6 +75,8 @@ class Samples:
         needs strictly increasing ``time_from_start``.
         """
         n = self.q.shape[1]
+        if isinstance(joint_names, (str, bytes)) or not isinstance(joint_names, (list, tuple)):
+            raise InvalidInputError("joint_names", joint_names, "must be a list or tuple of names, one per joint")
         names = tuple(joint_names) or self.joint_names or tuple(f"joint{j + 1}" for j in range(n))
         if len(names) != n:
             raise InvalidInputError("joint_names", names, f"need {n} names, one per joint")

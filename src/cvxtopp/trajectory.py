@@ -167,9 +167,10 @@ class Trajectory:
             raise InvalidInputError("dt", dt, "sampling period must be finite and > 0")
         dt = float(dt)
         T = self.duration
-        count = int(np.floor(T / dt + PERIOD_SLACK))
-        if count > MAX_SAMPLES:
-            raise InvalidInputError("dt", dt, f"would give {float(count):.3g} samples for T={T:.6g} s; use a larger dt")
+        periods = np.floor(T / dt + PERIOD_SLACK)  # a float: T/dt may be inf for a subnormal dt
+        if not periods <= MAX_SAMPLES:
+            raise InvalidInputError("dt", dt, f"would give {periods:.3g} samples for T={T:.6g} s; use a larger dt")
+        count = int(periods)
         t = np.arange(count + 1) * dt
         if T - count * dt > FINAL_GAP:
             t = np.append(t, T)

@@ -226,7 +226,7 @@ class JerkModel:
             origin = s[0] if sign > 0 else s[-1]
             coef = path_coefficients(robot, path, origin + sign * hb * theta)
             ra, rb = np.cbrt(theta)[:, None], (theta ** (4.0 / 3.0))[:, None]
-            fc = fc0[None, :] * np.sign(coef.dq * sign)
+            fc = fc0[None, :] * np.sign(coef.dq)  # ṡ > 0 in both blocks: sign(q̇) = sign(q′)
             # a(x) = a_node·θ^{1/3} (a_node < 0 at the end), b(x) = b_node·θ^{4/3}
             tau = coef.m * ra * a[node] / scale + coef.c * rb * b[node] / scale  # (P, n) expressions
             rows += [

@@ -106,7 +106,8 @@ class JerkResult(Result):
     """A :class:`~cvxtopp.result.Result` whose time law is a :class:`~cvxtopp.jerk_law.JerkLaw`.
 
     ``profile`` holds the law's b at the nodes and, per interval, the mean s̈ (b_{k+1} − b_k)/(2Δ_k), which is
-    exactly the mean of the two node values; ``duration`` and ``trajectory`` are the law's own.
+    the mean of the two node values on the regular intervals (¾ of the inner node's value in the two end
+    blocks); ``duration`` and ``trajectory`` are the law's own.
 
     Attributes
     ----------

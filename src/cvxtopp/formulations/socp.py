@@ -170,14 +170,12 @@ class SocpModel:
         try:
             return self._run_friction(method, ccp_tol, ccp_max_iter)
         except SolverError as exc:
-            raise SolverError(
-                exc.method,
-                exc.solver,
-                exc.status,
-                exc.stage,
+            hint = (
                 "in the convex–concave iterations for viscous friction; toppra-lp's stage LPs (--method toppra-lp,"
-                " e.g. with --solver exact) solve viscous friction of any size",
-            ) from exc
+                " e.g. with --solver exact) solve viscous friction of any size"
+            )
+            detail = f"{exc.detail}; {hint}" if exc.detail else hint
+            raise SolverError(exc.method, exc.solver, exc.status, exc.stage, detail) from exc
 
     def _run_friction(
         self, method: str, ccp_tol: float, ccp_max_iter: int
