@@ -31,7 +31,8 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def cases(quick: bool) -> list[tuple[str, ct.Problem]]:
-    """(label, problem) of the two fronts."""
+    """(label, problem) of the two cases: the seed's circle and arm6 ``random:1`` (torque limits only); also the
+    smoothness head-to-head's (``benchmarks/smoothness.py``)."""
     n_circle, n_arm = (60, 60) if quick else (200, 100)
     circle = ct.Problem(ct.Robot.two_link(), ct.JointPath.two_link_circle(), n_circle)
     arm6 = ct.Robot.arm6(velocity_limits=np.inf)

@@ -27,6 +27,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 import warnings
 from pathlib import Path
@@ -39,20 +40,14 @@ from cvxtopp.bench.figures import pyplot, save_figure
 from cvxtopp.files import atomic_write_text
 from cvxtopp.objectives import thermal_energy, torque_variation
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from pareto import cases  # the same two cases as the Pareto fronts (the benchmarks folder holds scripts)
+
 REPO = Path(__file__).resolve().parents[1]
 #: the duration penalties at which the families are compared
 PENALTIES = (0.01, 0.03, 0.10)
 #: the family of the time-optimal law itself
 BASE = "socp (time-optimal)"
-
-
-def cases(quick: bool) -> list[tuple[str, ct.Problem]]:
-    """(label, problem) of the two cases."""
-    n_circle, n_arm = (60, 60) if quick else (200, 100)
-    circle = ct.Problem(ct.Robot.two_link(), ct.JointPath.two_link_circle(), n_circle)
-    arm6 = ct.Robot.arm6(velocity_limits=np.inf)
-    arm = ct.Problem(arm6, ct.JointPath.random_waypoints(6, n_waypoints=6, seed=1), n_arm)
-    return [("two-link circle", circle), ("arm6 random:1", arm)]
 
 
 def _point(case: str, family: str, parameter: float, result: ct.Result, base: float, seconds: float) -> dict:

@@ -171,7 +171,6 @@ def make_parser() -> argparse.ArgumentParser:
 def _solve_command(args: argparse.Namespace) -> int:
     from . import metrics
     from .api import solve
-    from .formulations import get_method
     from .problem import Problem
 
     robot = apply_limit_options(build_robot(args.robot, args.torque_limit), args)
@@ -207,16 +206,8 @@ def _solve_command(args: argparse.Namespace) -> int:
     dt = args.dt if args.dt is not None else max(DEFAULT_DT, result.duration / AUTO_SAMPLES)
     samples = result.trajectory().sample(dt)
     solved = result.problem  # the grid of the returned profile (refined around the switches when certified)
-    own_law = get_method(result.method).capabilities.checks_itself  # jerk-scp: s̈ continuous, no τ jump from the law
-    values = {
-        "torque_jump": 0.0 if own_law else metrics.torque_jump(solved, result.profile),
-        "torque_rate": metrics.torque_rate(solved, samples),
-        # a method with its own time law checks it itself: its worst excess bounds the grid's
-        "grid_violation": max(result.continuous_excess, 0.0)
-        if own_law
-        else metrics.grid_violation(solved, result.profile),
-        "continuous_violation": metrics.result_continuous_violation(result),
-    }
+    values = metrics.evaluate_samples(result, samples).as_dict()
+    del values["duration"]
     ee_speed = [
         {"frame": c.frame, "limit": c.limit, "max_ratio": ratio}
         for c, ratio in zip(speeds, metrics.ee_speed_ratios(solved, result.profile), strict=True)

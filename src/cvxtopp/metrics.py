@@ -42,6 +42,7 @@ __all__ = [
     "result_continuous_violation",
     "gap",
     "evaluate",
+    "evaluate_samples",
 ]
 
 
@@ -140,9 +141,12 @@ class Metrics:
 
 def evaluate(result: Result, dt: float = 1e-3) -> Metrics:
     """Compute every metric for ``result``; the trajectory is sampled every ``dt`` seconds."""
-    trajectory = result.trajectory()
-    samples = trajectory.sample(dt)
-    if trajectory.continuous_acceleration:
+    return evaluate_samples(result, result.trajectory().sample(dt))
+
+
+def evaluate_samples(result: Result, samples: Samples) -> Metrics:
+    """Every metric for ``result``, torque_rate from its trajectory's ``samples`` (taken at any period)."""
+    if result.trajectory().continuous_acceleration:
         # jerk-scp's law: s̈ continuous, so no step of τ at the grid points; its profile is only a stand-in for
         # the law, and the law's own dense check (which covers the grid points) bounds the violation
         jump, at_grid = 0.0, max(float(result.continuous_excess), 0.0)
